@@ -34,7 +34,7 @@ from .modes import as_q, as_sigma, mode_name
 from .params import Robot
 from .results import write_atomic
 
-__all__ = ["DEFAULT_COLORS", "MODE_COLORS", "draw_robot", "plot_result"]
+__all__ = ["DEFAULT_COLORS", "MODE_COLORS", "draw_robot", "draw_trajectory", "plot_result"]
 
 #: Colours of the robot's parts; any of them can be overridden through ``colors=``.
 DEFAULT_COLORS: dict[str, str] = {
@@ -386,6 +386,21 @@ def _draw_workspace(ax: Axes, data: dict[str, Any], robot: Robot, snapshots: int
         f"robot at {len(idx)} instants, labelled with their times (fainter = earlier); "
         "target dashed", fontsize=10
     )
+
+
+def draw_trajectory(
+    ax: Axes, result: Mapping[str, Any], robot: Robot, *, snapshots: int = 6
+) -> None:
+    """Draw a solve result on ``ax`` in millimetres, as the left panel of :func:`plot_result`.
+
+    The robot at ``snapshots`` instants (fainter = earlier, labelled with their times), the
+    dashed target, the path of the body origin, a legend below the axes and a title (set another
+    with ``ax.set_title``). ``result`` and ``snapshots`` are as for :func:`plot_result`, which
+    raises the same errors.
+    """
+    if isinstance(snapshots, bool) or not isinstance(snapshots, (int, np.integer)) or snapshots < 1:
+        raise TwosrError(f"snapshots must be a positive integer, got {snapshots!r}")
+    _draw_workspace(ax, _read_result(result), robot, int(snapshots))
 
 
 def _shade_phases(ax: Axes, phases: list[tuple[float, float, tuple[int, int]]]) -> None:
