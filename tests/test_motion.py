@@ -171,6 +171,24 @@ def test_goal_beyond_curvature_limit_stops_at_limit(robot, model, sigma, columns
     assert set(statuses) == {"solved"}
 
 
+def test_reach_cost_enters_the_tolerances_no_later_than_the_norm(robot):
+    """The "reach" cost aims into a ball around the goal rather than at it: it does not brake
+    for the goal, so it enters the tolerances no later."""
+    goal = START + np.array([0.03, -0.01, 0.4, 0.0, 0.0])
+    times = {}
+    for cost in ("norm", "reach"):
+        options = MotionOptions(max_cpu_s=5.0, shift_s=DT_S, step_s=DT_S, horizon=30,
+                                stage_cost=cost, accel_limit=True)
+        planner = MotionPlanner(robot, options=options)
+        times[cost], _ = closed_loop(
+            lambda q, p=planner: p.plan(q, goal, (2, 3, 4), RIGID, goal_radius=0.8).v,
+            START, goal, RIGID, robot)
+        assert times[cost] is not None
+    assert times["reach"] <= times["norm"]
+    with pytest.raises(InputError, match="goal_radius"):
+        planner.plan(START, goal, (2, 3, 4), RIGID, goal_radius=-1.0)
+
+
 def test_start_beyond_limit_does_not_go_further(robot):
     """Case 3 (limit pi / l) entered with a curvature above it: no further out, still solved."""
     sigma = (1, 1)

@@ -7,17 +7,20 @@ a soft mode), to bring the configuration towards a goal.
 
 The NLP of one ``(sigma, columns)`` pair, with N steps of length h (``MotionOptions``)::
 
-    min   sum_{k=1..N} |r(q_k, q_goal)|^2  +  input_weight sum_{k=0..N-1} |V(q_k) v_k / w_max|^2
+    min   sum_{k=1..N} c(r(q_k, q_goal))  +  input_weight sum_{k=0..N-1} |V(q_k) v_k / w_max|^2
     s.t.  q_{k+1} = RK4(q_k, sigma, v_k, h)                        (symbolic J, k = 0..N-1)
           -margin w_max <= V(q_k, sigma) v_k <= margin w_max      (every wheel that v can drive)
           |kappa_j,k| <= curvature_limit(sigma)                   (k = 1..N)
 
 with ``r = W (q - q_goal)``, W = diag(robot.weights) (one over the tolerances), its heading entry
 replaced by the smooth wrap ``W_phi 2 sin((phi - phi_goal) / 2)``, and w_max the wheels' speed
-limit. The input term is in wheel speeds as fractions of the limit, so it is dimensionless
-whatever the column. The columns not chosen are not decision variables: their entries of v are
-exactly 0. The NLP is built once per planner and ``(sigma, columns)`` (CasADi SX, ipopt), with the
-start and the goal as parameters; each solve is warm-started from the previous plan shifted by
+limit. The stage cost c is ``|r|^2`` ("squared"), ``sqrt(|r|^2 + s^2)`` ("norm") or, with
+``d = sqrt(|r|^2 + s^2)`` and the goal radius rho (a parameter of each solve), the smooth hinge
+``(d - rho + sqrt((d - rho)^2 + s^2)) / 2`` ("reach": about ``max(0, d - rho)``). The input
+term is in wheel speeds as fractions of the limit, so it is dimensionless whatever the column.
+The columns not chosen are not decision variables: their entries of v are exactly 0. The NLP is
+built once per planner and ``(sigma, columns)`` (CasADi SX, ipopt), with the start, the goal
+and the goal radius as parameters; each solve is warm-started from the previous plan shifted by
 ``MotionOptions.shift_s`` (primal values, and the multipliers when the previous plan was solved).
 
 The decision variables are scaled: ``u_k = v_k / v_scale`` (v_scale per column: the speed that
@@ -63,6 +66,7 @@ __all__ = [
     "FEASIBILITY_TOL",
     "ACCEPTED_RETURN_STATUSES",
     "call_solver",
+    "ipopt_settings",
 ]
 
 #: ``MotionPlan.status`` values.
@@ -71,9 +75,12 @@ STATUSES = ("solved", "shifted", "fallback")
 #: Hessian choices of :class:`MotionOptions`: ipopt's exact Lagrangian Hessian (CasADi AD),
 #: ipopt's L-BFGS approximation, or the Gauss-Newton matrix 2 J_r^T J_r of the residuals
 #: (constraint curvature dropped).
-#: Stage costs of the NLP: the squared weighted error, or the weighted error's norm (smoothed by
-#: _NORM_SMOOTHING tolerance units), whose optimum is a straight approach at full speed.
-STAGE_COSTS = ("squared", "norm")
+#: Stage costs of the NLP: the squared weighted error; the weighted error's norm (smoothed by
+#: _NORM_SMOOTHING tolerance units), whose optimum is a straight approach at full speed; or
+#: "reach", the (smoothly hinged) distance from the ball of radius ``goal_radius`` around the
+#: goal, whose optimum enters that ball as early as the limits allow, without slowing down for
+#: the goal itself.
+STAGE_COSTS = ("squared", "norm", "reach")
 _NORM_SMOOTHING = 0.05
 HESSIANS = ("exact", "limited-memory", "gauss-newton")
 
@@ -98,6 +105,24 @@ _SOFT_COLUMNS = (0, 1)
 #: arguments of the ``casadi.nlpsol`` Function (x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0), the
 #: result its output dict (x, f, g, lam_x, lam_g, lam_p). Replace it to inject failures.
 SolverWrapper = Callable[[ca.Function, dict[str, Any]], dict[str, Any]]
+
+
+def ipopt_settings(max_iter: int, max_cpu_s: float, feasibility_tol: float) -> dict[str, Any]:
+    """The ``casadi.nlpsol`` options of this package's ipopt NLPs: silent, warm-started from the
+    given point, ``mu_strategy adaptive``, ``tol`` :data:`_IPOPT_TOL`, the constraint violation
+    below a tenth of ``feasibility_tol`` (the answer checks accept up to it)."""
+    return {
+        "print_time": False,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.warm_start_init_point": "yes",
+        "ipopt.max_iter": max_iter,
+        "ipopt.max_cpu_time": max_cpu_s,
+        "ipopt.tol": _IPOPT_TOL,
+        "ipopt.mu_strategy": "adaptive",
+        "ipopt.constr_viol_tol": 0.1 * feasibility_tol,
+        "ipopt.acceptable_constr_viol_tol": feasibility_tol,
+    }
 
 
 def call_solver(solver: ca.Function, args: dict[str, Any]) -> dict[str, Any]:
@@ -135,7 +160,10 @@ class MotionOptions:
     stage_cost : {"squared", "norm"}
         The tracking term per step: the squared weighted error (default), or its (smoothed)
         norm, which drives straight at the goal at full speed so that every coordinate enters
-        its tolerance at about the same time (the MPC uses it: it minimises time, not energy).
+        its tolerance at about the same time, or ``"reach"``: the distance from a ball of
+        radius ``goal_radius`` (given to :meth:`MotionPlanner.plan`) around the goal, which
+        also enters the ball at full speed instead of braking for the goal (the MPC uses it:
+        it minimises time, and the task ends on entering the tolerances).
     accel_limit : bool
         Also limit each wheel's speed change per step to ``max_wheel_accel_rad_s2 * step_s``
         (as the plant's allocation does), from ``omega_prev`` given to :meth:`MotionPlanner.plan`
@@ -279,9 +307,10 @@ class _Nlp:
         self.v_scale = w_max / np.max(np.abs(v_at_zero), axis=0)
 
         self.accel = opt.accel_limit
-        p = ca.SX.sym("p", 10 + (nw if self.accel else 0))  # q0, q_goal (, omega_prev)
-        q0, qg = p[:5], p[5:10]
-        omega_before = p[10:] if self.accel else None
+        # q0, q_goal, goal radius (, omega_prev)
+        p = ca.SX.sym("p", 11 + (nw if self.accel else 0))
+        q0, qg, radius = p[:5], p[5:10], p[10]
+        omega_before = p[11:] if self.accel else None
         rate_bound = robot.motors.max_wheel_accel_rad_s2 * h
         xs, gs, res, norms = [], [], [], []
         qk = q0
@@ -304,7 +333,11 @@ class _Nlp:
             if opt.stage_cost == "squared":
                 res.append(err)
             else:  # the distance itself: straight, full-speed approach, all coordinates at once
-                norms.append(ca.sqrt(ca.sumsqr(err) + _NORM_SMOOTHING**2))
+                dist = ca.sqrt(ca.sumsqr(err) + _NORM_SMOOTHING**2)
+                if opt.stage_cost == "reach":  # the distance from the ball around the goal
+                    out = dist - radius
+                    dist = 0.5 * (out + ca.sqrt(out**2 + _NORM_SMOOTHING**2))
+                norms.append(dist)
             if root_w > 0.0:
                 res.append(root_w * omega / w_max)
             qk = q_next
@@ -315,18 +348,7 @@ class _Nlp:
         self.nx, self.ng = int(x.numel()), int(g.numel())
         self.f_fun = ca.Function("cost", [x, p], [f])
         self.g_fun = ca.Function("constraints", [x, p], [g])
-        solver_opts: dict[str, Any] = {
-            "print_time": False,
-            "ipopt.print_level": 0,
-            "ipopt.sb": "yes",
-            "ipopt.warm_start_init_point": "yes",
-            "ipopt.max_iter": opt.max_iter,
-            "ipopt.max_cpu_time": opt.max_cpu_s,
-            "ipopt.tol": _IPOPT_TOL,
-            "ipopt.mu_strategy": "adaptive",
-            "ipopt.constr_viol_tol": 0.1 * FEASIBILITY_TOL,
-            "ipopt.acceptable_constr_viol_tol": FEASIBILITY_TOL,
-        }
+        solver_opts = ipopt_settings(opt.max_iter, opt.max_cpu_s, FEASIBILITY_TOL)
         if opt.hessian == "limited-memory":
             solver_opts["ipopt.hessian_approximation"] = "limited-memory"
         elif opt.hessian == "gauss-newton":
@@ -483,7 +505,8 @@ class MotionPlanner:
         self._nlp((sig, self._check_columns(columns, sig)))
 
     def plan(self, q: np.ndarray, q_goal: np.ndarray, columns: tuple[int, ...],
-             sigma: tuple[int, int], omega_prev: np.ndarray | None = None) -> MotionPlan:
+             sigma: tuple[int, int], omega_prev: np.ndarray | None = None,
+             goal_radius: float = 0.0) -> MotionPlan:
         """Plan the motion from q towards q_goal in mode sigma with the inputs ``columns``.
 
         Parameters
@@ -501,6 +524,9 @@ class MotionPlanner:
         omega_prev : array_like, shape (4,), optional
             The wheels' speeds now; with ``accel_limit`` the first step's change from them is
             limited too (without it, only the changes within the plan are).
+        goal_radius : float, optional
+            Radius rho of the ball around q_goal, in the weighted (tolerance) units of
+            ``robot.weights``, that the ``"reach"`` stage cost aims into (ignored by the others).
 
         Returns
         -------
@@ -519,15 +545,17 @@ class MotionPlanner:
         x0, lam_x0, lam_g0 = self._initial_guess(nlp, memory, q0, goal)
         lbx, ubx = nlp.bounds(q0)
         lbg, ubg = nlp.lbg, nlp.ubg
+        if not (_is_real(goal_radius) and goal_radius >= 0.0):
+            raise InputError(f"goal_radius must be a finite number >= 0, got {goal_radius!r}")
         if nlp.accel:
             prev = np.zeros(4) if omega_prev is None else np.asarray(omega_prev, dtype=float)
             if prev.shape != (4,) or not np.all(np.isfinite(prev)):
                 raise InputError("omega_prev must be 4 finite wheel speeds")
             if omega_prev is None:
                 lbg, ubg = nlp.lbg_free, nlp.ubg_free
-            p = np.r_[q0, goal, prev[list(nlp.wheel_rows)]]
+            p = np.r_[q0, goal, goal_radius, prev[list(nlp.wheel_rows)]]
         else:
-            p = np.r_[q0, goal]
+            p = np.r_[q0, goal, goal_radius]
         args: dict[str, Any] = {"x0": np.clip(x0, lbx, ubx), "p": p, "lbx": lbx, "ubx": ubx,
                                 "lbg": lbg, "ubg": ubg}
         if lam_x0 is not None and lam_g0 is not None:

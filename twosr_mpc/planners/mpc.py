@@ -11,8 +11,10 @@ Each control step (:meth:`MPCPlanner.make_step`):
    (bending time from the curvature errors and the fastest Case-1 rate under the wheel limit,
    driving time from the pose error) make a :class:`~twosr_mpc.planners.schedule.ScheduleProblem`
    over the whole remaining task; HiGHS solves it (:class:`ScheduleSolver`, built once).
-3. **Move** by the measured stiffness: both segments solid and the pose off -> a rigid-driving
-   NLP (the robot drives while a segment heats); one segment molten, the other not, and its
+3. **Move** by the measured stiffness: both segments solid and the pose off -> the minimum-time
+   drive into the tolerances (:class:`~twosr_mpc.planners.drive.MinTimeDrive`, a free-end-time
+   NLP over the whole remaining drive; the robot drives while a segment heats), with the
+   tracking NLP as its fall-back; one segment molten, the other not, and its
    curvature off -> a Case-1 bend by that segment's own LU (the body stays still); otherwise the
    wheels rest. The NLPs (:class:`~twosr_mpc.planners.motion.MotionPlanner`) are built once per
    mode and warm-started.
@@ -38,6 +40,7 @@ from ..tasks import Task, wrap_angle
 from ..thermal import FibreThermal
 from ..wheels import wheel_functions
 from .base import Command, Measurement
+from .drive import DriveOptions, MinTimeDrive
 from .greedy import GreedyPlanner
 from .motion import MotionOptions, MotionPlanner
 from .schedule import Schedule, ScheduleProblem, ScheduleSolver
@@ -62,7 +65,13 @@ class MPCOptions:
         The schedule's switching costs: seconds per joule of heater energy (at the assumed
         heater power) and seconds per heater switch.
     pose_margin, curvature_margin : float
-        The motion aims within these fractions of the tolerances (the rest is margin for drift).
+        A pose (curvature) error beyond these fractions of the tolerances still needs driving
+        (bending); within them it is done.
+    goal_radius : float
+        The motion aims into the ball of this fraction of the tolerances around the goal (the
+        ``"reach"`` stage cost): it enters it at speed rather than braking for the goal itself.
+        Below ``pose_margin`` and ``curvature_margin``, so that a motion that has entered the
+        ball is done.
     nominal_speed_fraction : float
         Fraction of the wheel-speed limit assumed when estimating motion times.
     settle_s : float
@@ -71,6 +80,11 @@ class MPCOptions:
         Step of the thermal predictions behind the delays.
     motion : MotionOptions
         Options of the motion NLPs.
+    min_time_drive : bool
+        Drive rigidly by the minimum-time NLP (:class:`~twosr_mpc.planners.drive.MinTimeDrive`),
+        with the tracking NLP as its fall-back; ``False``: by the tracking NLP alone.
+    drive : DriveOptions
+        Options of the minimum-time drive.
     """
 
     replan_period_s: float = 10.0
@@ -79,11 +93,14 @@ class MPCOptions:
     heater_power_w: float = 5.0
     pose_margin: float = 0.5
     curvature_margin: float = 0.9
+    goal_radius: float = 0.4
     nominal_speed_fraction: float = 0.7
     settle_s: float = 1.0
     prediction_step_s: float = 0.25
     motion: MotionOptions = MotionOptions(horizon=30, step_s=0.02, speed_margin=0.999,
-                                          stage_cost="norm", accel_limit=True)
+                                          stage_cost="reach", accel_limit=True)
+    min_time_drive: bool = True
+    drive: DriveOptions = DriveOptions()
 
     def __post_init__(self) -> None:
         for name in ("replan_period_s", "heater_power_w", "settle_s", "prediction_step_s"):
@@ -94,6 +111,10 @@ class MPCOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and 0 < v <= 1):
                 raise InputError(f"mpc option {name} must be in (0, 1], got {v}")
+        require_number(self.goal_radius, "mpc option goal_radius", strict=False)
+        if self.goal_radius >= min(self.pose_margin, self.curvature_margin):
+            raise InputError(f"mpc option goal_radius must be below pose_margin and "
+                             f"curvature_margin, got {self.goal_radius}")
 
 
 def _time_until(sim: FibreThermal, j: int, setpoints: np.ndarray, done, max_s: float,  # noqa: ANN001
@@ -130,6 +151,7 @@ class MPCPlanner:
         self.options = options or MPCOptions()
         self.scheduler = scheduler or ScheduleSolver()
         self.motion = MotionPlanner(robot, model, self.options.motion)
+        self.drive = MinTimeDrive(robot, model, self.options.drive)
         self._greedy = GreedyPlanner(robot, model)
         self._kin = get_kinematics(robot, model)
         self._V = wheel_functions(robot)
@@ -148,6 +170,7 @@ class MPCPlanner:
         self._last_key: tuple | None = None
         self._delay_cache: dict[tuple, tuple] = {}
         self.motion.reset()
+        self.drive.reset()
         self._motion_plan: tuple | None = None
         self._omega = np.zeros(4)
         self._greedy.reset(task)
@@ -248,6 +271,13 @@ class MPCPlanner:
             switch_cost_s=opt.switch_cost_s, horizon_s=horizon,
         )
 
+    def _goal_radius(self, parts: tuple[str, ...]) -> float:
+        """The motion's goal radius in the robot's weighted units (one over its tolerances):
+        ``goal_radius`` of the task's tolerances, for the tightest of the parts named."""
+        assert self._task is not None
+        tol, unit = self._task.tol(self.robot), self.robot.tolerances
+        return self.options.goal_radius * min(getattr(tol, a) / getattr(unit, a) for a in parts)
+
     def _motion(self, y: Measurement, q: np.ndarray, goal: np.ndarray,
                 columns: tuple[int, ...], mode: tuple[int, int]) -> np.ndarray:
         """The motion NLP's input: re-solved once per NLP step, its plan followed in between
@@ -256,7 +286,8 @@ class MPCPlanner:
         last = self._motion_plan
         if last is not None and last[0] == (columns, mode) and y.t_s - last[1] < step - 1e-9:
             return last[2].v
-        plan = self.motion.plan(q, goal, columns, mode, self._omega)
+        parts = (("position_m", "orientation_rad") if mode == RIGID else ("curvature_per_m",))
+        plan = self.motion.plan(q, goal, columns, mode, self._omega, self._goal_radius(parts))
         self._motion_plan = ((columns, mode), y.t_s, plan)
         return plan.v
 
@@ -266,7 +297,15 @@ class MPCPlanner:
         target = self._task.target_q
         s0, s1 = y.stiffness
         if s0 == "rigid" and s1 == "rigid" and needs_drive:
+            if self.options.min_time_drive:
+                radius = self._goal_radius(("position_m", "orientation_rad"))
+                drive = self.drive.plan(y.t_s, q, target, radius, self._omega,
+                                        self.options.motion.shift)
+                if drive is not None:
+                    self._motion_plan = None
+                    return drive.v_at(0.0)
             return self._motion(y, q, np.r_[target[:3], q[3:]], _RIGID_COLUMNS, RIGID)
+        self.drive.reset()
         for j in (0, 1):
             other = y.stiffness[1 - j]
             if y.stiffness[j] == "soft" and other != "soft" and needs_bend[j]:
