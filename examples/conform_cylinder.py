@@ -10,12 +10,14 @@ surface is measured. Writes into ``out_dir``:
   cylinder, and a close-up of the final configuration;
 * ``<case>.gif``: an animation of the run with the cylinder.
 
-Run ``python examples/conform_cylinder.py`` (about 20 s); the pictures go to ``./out``.
+Run ``python examples/conform_cylinder.py [OUT_DIR]`` (about 20 s); the pictures go to OUT_DIR,
+by default ``./out``.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -113,7 +115,7 @@ def main(out_dir: str | Path = "out", case: str = "cylinder-vss1-r30",
 
 
 if __name__ == "__main__":
-    written, result, gap = main()
+    written, result, gap = main(*sys.argv[1:2])
     print(f"{result.task.name}: {result.status} in {result.t[-1]:.1f} s, "
           f"largest gap to the cylinder {gap * MM:.2f} mm")
     print("wrote", ", ".join(str(p) for p in written))

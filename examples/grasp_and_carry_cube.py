@@ -11,12 +11,14 @@ moves with the body while it is carried. Writes into ``out_dir``:
 * ``cube_grasp.gif`` and ``cube_carry.gif``: animations of the two runs with the cube (the carry,
   a second long, in slow motion).
 
-Run ``python examples/grasp_and_carry_cube.py`` (about 30 s); the pictures go to ``./out``.
+Run ``python examples/grasp_and_carry_cube.py [OUT_DIR]`` (about 30 s); the pictures go to OUT_DIR,
+by default ``./out``.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -135,7 +137,7 @@ def main(out_dir: str | Path = "out", max_frames: int = 80
 
 
 if __name__ == "__main__":
-    written, results, gap = main()
+    written, results, gap = main(*sys.argv[1:2])
     for label, res in results.items():
         print(f"{label}: {res.status} in {res.t[-1]:.2f} s")
     print(f"grip gap {gap * MM:.2f} mm for a {CUBE_SIDE_M * MM:.0f} mm cube")

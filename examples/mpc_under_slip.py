@@ -8,11 +8,13 @@ so it absorbs the slip. Writes into ``out_dir``:
 * ``<case>_slip.png``: the body's path of every seed over the start and the target, the final
   configurations, and per seed the task time and the final errors.
 
-Run ``python examples/mpc_under_slip.py`` (about 20 s); the picture goes to ``./out``.
+Run ``python examples/mpc_under_slip.py [OUT_DIR]`` (about 20 s); the picture goes to OUT_DIR,
+by default ``./out``.
 """
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -101,7 +103,7 @@ def main(out_dir: str | Path = "out", case: str = "paper-1", seeds: Sequence[int
 
 
 if __name__ == "__main__":
-    written, results = main()
+    written, results = main(*sys.argv[1:2])
     for s, res in results.items():
         print(f"seed {s}: {res.status} in {res.t[-1]:.1f} s")
     print("wrote", ", ".join(str(p) for p in written))

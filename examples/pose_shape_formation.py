@@ -9,18 +9,20 @@ that it waits less. Writes into ``out_dir``:
   was not rigid;
 * ``<case>_mpc.gif``: an animation of the MPC run.
 
-Run ``python examples/pose_shape_formation.py`` (about 30 s); the pictures go to ``./out``.
+Run ``python examples/pose_shape_formation.py [OUT_DIR]`` (about 30 s); the pictures go to OUT_DIR,
+by default ``./out``.
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
 import twosr_mpc
-from twosr_mpc.animation import animate
+from twosr_mpc.animation import DEFAULT_MAX_FRAMES, animate
 from twosr_mpc.plotting import MODE_COLORS, draw_trajectory
 from twosr_mpc.simulate import RunResult, solve
 from twosr_mpc.tasks import find_case
@@ -54,7 +56,7 @@ def _timeline(ax, runs: dict[str, RunResult]) -> None:  # noqa: ANN001 - matplot
 
 
 def main(out_dir: str | Path = "out", case: str = "paper-3",
-         max_frames: int = 120) -> tuple[list[Path], dict[str, RunResult]]:
+         max_frames: int = DEFAULT_MAX_FRAMES) -> tuple[list[Path], dict[str, RunResult]]:
     """Solve ``case`` with the MPC and the greedy planner, draw both, animate the MPC run.
 
     Parameters
@@ -104,7 +106,7 @@ def main(out_dir: str | Path = "out", case: str = "paper-3",
 
 
 if __name__ == "__main__":
-    written, results = main()
+    written, results = main(*sys.argv[1:2])
     for name, res in results.items():
         print(f"{name}: {res.status} in {res.t[-1]:.1f} s")
     print("wrote", ", ".join(str(p) for p in written))
