@@ -15,10 +15,23 @@ import itertools
 
 import numpy as np
 import pytest
+from fd_support import (
+    EXACT_FD_ATOL,
+    EXACT_FD_RTOL,
+    FD_STEP_KAPPA,
+    FD_STEP_KAPPA_PAPER,
+    GEOM_FD_ATOL_KAPPA,
+    GEOM_FD_ATOL_POSE,
+    LEVER_KINK_FACTOR,
+    PAPER_FD_ATOL,
+    PAPER_FD_RTOL,
+    fd_wheel_jacobian,
+    lever_is_smooth,
+)
 
 from twosr_mpc import geometry, kinematics, load_robot, reference, wheels
 from twosr_mpc.modes import MODES
-from twosr_mpc.params import KinematicsParams
+from twosr_mpc.params import KinematicsParams, Robot
 
 ROBOT = load_robot()
 #: The prototype's levers never come near singular_lever_m2 (their smallest magnitude over
@@ -38,34 +51,6 @@ KAPPA_MAX = ROBOT.geometry.kappa_max_per_m
 NEAR_LIMIT_PER_M = 1e-3          # "near the limit": |kappa| in [2 pi / l - 1e-3, 2 pi / l]
 SMOOTHING_ZONE_PER_M = 0.05      # 2 eps / l: where the paper's smoothed |kappa l| bends sharply
 
-#: Central-difference steps. Pose coordinates (m, rad): the wheel positions' third derivatives by
-#: x, y, phi are at most ~0.2 m, so the truncation error h^2/6 * 0.2 is ~3e-12 at 1e-5 while the
-#: round-off eps_machine * 0.2 m / h is ~4e-12: balanced.
-FD_STEP_POSE = 1e-5
-#: Curvature (1/m): a bend-angle step of 4e-6 rad; third derivatives by kappa are ~l^3 * 0.1 m =
-#: 6e-6 m^4, so the truncation error is ~1e-14 and round-off (~1e-13 m^2) dominates.
-FD_STEP_KAPPA = 1e-4
-#: Curvature step for the paper model: the smoothed |kappa l| has third derivatives ~1/eps^2 =
-#: 1e6 rad^-2 at |kappa l| ~ eps, so its step must be small compared with eps / l = 0.025 1/m;
-#: 1e-5 1/m keeps the truncation error there at ~1e-10 of dF/dkappa (round-off ~1e-11).
-FD_STEP_KAPPA_PAPER = 1e-5
-
-#: Wheel-position Jacobian, d p / d(x, y, phi) (entries ~1 m per unit): the FD error budget above
-#: is ~1e-11 (measured 1.6e-11); 1e-10 leaves a margin of 6 and catches any wrong term.
-GEOM_FD_ATOL_POSE = 1e-10
-#: d p / d kappa (entries ~4e-3 m^2): measured FD error ~1e-12 m^2; 1e-11 is 2.5e-9 relative.
-GEOM_FD_ATOL_KAPPA = 1e-11
-
-#: Exact J vs the FD reference. The reference's lever e . dp/dkappa (~1e-3 m^2) carries a round-off
-#: of ~1e-13 m^2 (eps_machine * 0.1 m^2 / FD_STEP_KAPPA, through a matrix inverse), which the rate
-#: 1/lever (entries up to ~900 1/m^2 per m/s) amplifies to ~1e-10 relative, measured 4e-7
-#: absolute at most. rtol 1e-8 with atol 1e-9 (for entries near zero) uses a tenth of the budget.
-EXACT_FD_RTOL = 1e-8
-EXACT_FD_ATOL = 1e-9
-#: Paper J (body-position rows, ~1.5 m/m at most) vs the FD reference: the FD error of dF/dkappa
-#: is ~1e-10 relative, times K ~ 1e3 1/m^2 -> measured 2.6e-9 absolute; 3e-8 is a margin of ~12.
-PAPER_FD_RTOL = 3e-8
-PAPER_FD_ATOL = 3e-8
 #: AD vs the reference's analytic derivatives: two exact formulas evaluated in double precision;
 #: they differ by round-off only (measured ~1e-13 on entries up to ~900); 1e-12 (rtol and atol)
 #: has a margin of ~12 and sees any formula difference.
@@ -74,13 +59,6 @@ ANALYTIC_ATOL = 1e-12
 #: CasADi geometry vs the numpy geometry: the same closed forms, round-off only (~2e-16 m,
 #: ~4e-15 in V whose entries reach 1/rho_w = 100). The brief's bound.
 GEOMETRY_ATOL = 1e-12
-
-#: Configurations whose exact lever is within this factor of singular_lever_m2 are skipped: the
-#: bound max(|lever|, thr) has a kink at |lever| = thr, where two correct implementations (or an FD
-#: of one) may legitimately fall on different sides.
-LEVER_KINK_FACTOR = 2.0
-#: ... and those with |lever| below this (m^2), where the bounded rate flips sign with the lever.
-LEVER_SIGN_MARGIN = 1e-9
 
 
 def _draw_kappa(rng: np.random.Generator, kind: str) -> float:
@@ -114,24 +92,9 @@ def sample_configs(seed: int = SEED, n: int = N_CONFIGS) -> np.ndarray:
 CONFIGS = sample_configs()
 
 
-def _mode_levers(q: np.ndarray, mode: tuple[int, int]) -> np.ndarray:
-    """The reference's (unbounded) levers of mode's two soft columns."""
-    lev = reference.bend_levers(q, ROBOT)
-    return np.array([lev[n] for n, (key, _) in enumerate(reference.LEVER_CASES) if key[0] == mode])
-
-
-def smooth_configs(mode: tuple[int, int], robot: object) -> np.ndarray:
+def smooth_configs(mode: tuple[int, int], robot: Robot) -> np.ndarray:
     """CONFIGS without those whose lever of mode is near the kink of the bound (or near 0)."""
-    thr = robot.kinematics.singular_lever_m2  # type: ignore[attr-defined]
-    if mode == (0, 0):
-        return CONFIGS
-    keep = []
-    for q in CONFIGS:
-        lev = np.abs(_mode_levers(q, mode))
-        near_kink = np.any((lev > thr / LEVER_KINK_FACTOR) & (lev < thr * LEVER_KINK_FACTOR))
-        if not near_kink and np.all(lev > LEVER_SIGN_MARGIN):
-            keep.append(q)
-    return np.array(keep)
+    return np.array([q for q in CONFIGS if lever_is_smooth(q, mode, robot)])
 
 
 def test_sample_covers_the_special_curvatures() -> None:
@@ -148,23 +111,11 @@ def test_sample_covers_the_special_curvatures() -> None:
 # (a) wheel-position Jacobian
 
 
-def _fd_wheel_jacobian(q: np.ndarray, frame: str) -> np.ndarray:
-    out = np.empty((4, 2, 5))
-    for k in range(5):
-        h = FD_STEP_POSE if k < 3 else FD_STEP_KAPPA
-        e = np.zeros(5)
-        e[k] = h
-        plus = reference.wheel_positions(q + e, ROBOT, frame)
-        minus = reference.wheel_positions(q - e, ROBOT, frame)
-        out[:, :, k] = (plus - minus) / (2.0 * h)
-    return out
-
-
 @pytest.mark.parametrize("frame", ["world", "body"])
 def test_wheel_position_jacobian_matches_fd(frame: str) -> None:
     for q in CONFIGS:
         ad = geometry.wheel_position_jacobian(q, ROBOT, frame)
-        fd = _fd_wheel_jacobian(q, frame)
+        fd = fd_wheel_jacobian(q, ROBOT, frame)
         np.testing.assert_allclose(ad[:, :, :3], fd[:, :, :3], rtol=0, atol=GEOM_FD_ATOL_POSE,
                                    err_msg=f"d p / d pose at q = {q.tolist()}")
         np.testing.assert_allclose(ad[:, :, 3:], fd[:, :, 3:], rtol=0, atol=GEOM_FD_ATOL_KAPPA,
@@ -177,7 +128,7 @@ def test_wheel_position_jacobian_matches_fd(frame: str) -> None:
 
 @pytest.mark.parametrize("robot", [ROBOT, BOUNDED_ROBOT], ids=["prototype", "bounded"])
 @pytest.mark.parametrize("mode", MODES, ids=[f"{m[0]}{m[1]}" for m in MODES])
-def test_exact_jacobian_matches_fd_reference(mode: tuple[int, int], robot: object) -> None:
+def test_exact_jacobian_matches_fd_reference(mode: tuple[int, int], robot: Robot) -> None:
     qs = smooth_configs(mode, robot)
     assert len(qs) >= MIN_CONFIGS, f"only {len(qs)} configurations left after the lever filter"
     for q in qs:
@@ -189,7 +140,7 @@ def test_exact_jacobian_matches_fd_reference(mode: tuple[int, int], robot: objec
 
 @pytest.mark.parametrize("robot", [ROBOT, BOUNDED_ROBOT], ids=["prototype", "bounded"])
 @pytest.mark.parametrize("mode", MODES, ids=[f"{m[0]}{m[1]}" for m in MODES])
-def test_exact_jacobian_matches_analytic_reference(mode: tuple[int, int], robot: object) -> None:
+def test_exact_jacobian_matches_analytic_reference(mode: tuple[int, int], robot: Robot) -> None:
     qs = smooth_configs(mode, robot)
     assert len(qs) >= MIN_CONFIGS
     for q in qs:
