@@ -10,16 +10,19 @@ import pytest
 from twosr_mpc import InputError
 from twosr_mpc.planners import schedule as sched
 from twosr_mpc.planners.schedule import (
+    MAX_CYCLES,
     ScheduleProblem,
     ScheduleSolver,
     enumerate_modes,
+    mode_sequences,
     random_problem,
 )
 
 #: The MILP's optimal cost must equal the enumeration's within this (seconds).
 COST_ATOL_S = 1e-4
-#: Number of random instances compared.
+#: Number of random instances compared (one cycle per segment; two, whose enumeration is slower).
 N_RANDOM = 150
+N_RANDOM_TWO_CYCLES = 12
 
 NOMINAL = dict(pre=(40.0, 40.0), melt=(100.0, 100.0), hold=(5.0, 5.0), solidify=(88.0, 88.0),
                rigid_in=(0.0, 0.0), heater_now=(0, 0))
@@ -40,6 +43,31 @@ def test_milp_equals_enumeration_of_mode_sequences(solver):
         if ref is not None:
             assert milp.cost == pytest.approx(ref.cost, abs=COST_ATOL_S), p
     assert solver.builds == 1  # one HiGHS instance served every problem
+
+
+def test_two_cycle_milp_equals_enumeration_and_never_costs_more(solver):
+    two = ScheduleSolver(max_cycles=2)
+    rng = np.random.default_rng(11)
+    for _ in range(N_RANDOM_TWO_CYCLES):
+        p = random_problem(rng)
+        milp, ref, one = two.solve(p), enumerate_modes(p, max_cycles=2), solver.solve(p)
+        assert (milp is None) == (ref is None) == (one is None), p
+        if ref is not None:
+            assert milp.cost == pytest.approx(ref.cost, abs=COST_ATOL_S), p
+            assert milp.cost <= one.cost + COST_ATOL_S  # more freedom never costs more
+            for seg in milp.cycles:  # cycles in order, each solid again before the next
+                for a, b in zip(seg, seg[1:], strict=False):
+                    assert b.heat_on_s >= a.heat_off_s
+            assert sum(c.bend_s for c in milp.cycles[0]) == pytest.approx(p.bend_s[0])
+
+
+def test_mode_sequence_counts():
+    # K = 1: nothing; one segment (drive before or after); both (2 orders x 2 x 2 sides)
+    assert len(mode_sequences(1)) == 1 + 2 + 2 + 8
+    assert len(mode_sequences(2)) == sum(2 ** (a * b + a + b) for a in range(3) for b in range(3))
+    for bad in (0, MAX_CYCLES + 1, 1.5, True):
+        with pytest.raises(InputError, match="max_cycles must be an integer"):
+            ScheduleSolver(max_cycles=bad)
 
 
 def test_one_segment_plan_drives_while_heating(solver):
@@ -87,10 +115,11 @@ def test_garbage_answers_are_refused(solver, monkeypatch):
     p = ScheduleProblem(**NOMINAL, bend_s=(2.0, 0.0), drive_s=0.0)
     good = solver.solve(p)
     assert good is not None
-    n = len(sched._NAMES)
+    layout = sched._layout(1)
+    n = len(layout)
     assert sched.check_answer(np.full(n, np.nan), p) is None
     fractional = np.zeros(n)
-    fractional[sched._IX["c0"]] = 0.5
+    fractional[layout.ix["c0_0"]] = 0.5
     assert sched.check_answer(fractional, p) is None
     assert sched.check_answer(np.zeros(n), p) is None  # infeasible: segment 0 must cycle
 

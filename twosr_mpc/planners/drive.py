@@ -79,7 +79,10 @@ class DriveOptions:
     max_iter : int
         ipopt iteration limit per solve.
     max_cpu_s : float
-        ipopt CPU-time limit per solve (s); a solve that hits it is rejected.
+        ipopt CPU-time limit per solve (s); a solve that hits it is rejected. A guard against a
+        solve that hangs, ten times the 50 ms budget of a control step, not a tuning knob: the
+        iteration limit is what bounds a solve, and it does not depend on the machine's load,
+        so results are reproducible (a tighter CPU limit makes them vary with the load).
     """
 
     horizon: int = 20
@@ -88,7 +91,7 @@ class DriveOptions:
     min_time_s: float = 1e-3
     max_time_s: float = 60.0
     max_iter: int = 60
-    max_cpu_s: float = 0.05
+    max_cpu_s: float = 0.5
 
     def __post_init__(self) -> None:
         for name, least in (("horizon", 2), ("max_iter", 1)):

@@ -149,7 +149,10 @@ class MotionOptions:
     max_iter : int
         ipopt iteration limit per solve.
     max_cpu_s : float
-        ipopt CPU-time limit per solve (s). A solve that hits it is rejected.
+        ipopt CPU-time limit per solve (s); a solve that hits it is rejected. A guard against a
+        solve that hangs, ten times the 50 ms budget of a control step, not a tuning knob: the
+        iteration limit is what bounds a solve, and it does not depend on the machine's load,
+        so results are reproducible (a tighter CPU limit makes them vary with the load).
     shift_s : float or None
         Time between successive :meth:`MotionPlanner.plan` calls (the control period), by which
         the previous plan is shifted for the warm start and for a ``"shifted"`` plan. ``None``
@@ -180,7 +183,7 @@ class MotionOptions:
     speed_margin: float = 0.95
     input_weight: float = 1e-3
     max_iter: int = 50
-    max_cpu_s: float = 0.05
+    max_cpu_s: float = 0.5
     shift_s: float | None = None
     fallback_gain_per_s: float = 2.0
     hessian: str = "exact"

@@ -43,7 +43,7 @@ from .base import Command, Measurement
 from .drive import DriveOptions, MinTimeDrive
 from .greedy import GreedyPlanner
 from .motion import MotionOptions, MotionPlanner
-from .schedule import Schedule, ScheduleProblem, ScheduleSolver
+from .schedule import Schedule, ScheduleProblem, ScheduleSolver, check_cycles
 
 __all__ = ["MPCOptions", "MPCPlanner", "PLANNER_STATUSES"]
 
@@ -80,6 +80,9 @@ class MPCOptions:
         Step of the thermal predictions behind the delays.
     motion : MotionOptions
         Options of the motion NLPs.
+    max_cycles : int
+        Heating cycles the mode layer may plan per segment (the MPC re-plans after every
+        change, so one is enough; more are for studies of the mode layer).
     min_time_drive : bool
         Drive rigidly by the minimum-time NLP (:class:`~twosr_mpc.planners.drive.MinTimeDrive`),
         with the tracking NLP as its fall-back; ``False``: by the tracking NLP alone.
@@ -99,6 +102,7 @@ class MPCOptions:
     prediction_step_s: float = 0.25
     motion: MotionOptions = MotionOptions(horizon=30, step_s=0.02, speed_margin=0.999,
                                           stage_cost="reach", accel_limit=True)
+    max_cycles: int = 1
     min_time_drive: bool = True
     drive: DriveOptions = DriveOptions()
 
@@ -111,6 +115,7 @@ class MPCOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and 0 < v <= 1):
                 raise InputError(f"mpc option {name} must be in (0, 1], got {v}")
+        check_cycles(self.max_cycles)
         require_number(self.goal_radius, "mpc option goal_radius", strict=False)
         if self.goal_radius >= min(self.pose_margin, self.curvature_margin):
             raise InputError(f"mpc option goal_radius must be below pose_margin and "
@@ -149,13 +154,14 @@ class MPCPlanner:
         self.robot = robot
         self.model = model
         self.options = options or MPCOptions()
-        self.scheduler = scheduler or ScheduleSolver()
+        self.scheduler = scheduler or ScheduleSolver(max_cycles=self.options.max_cycles)
         self.motion = MotionPlanner(robot, model, self.options.motion)
         self.drive = MinTimeDrive(robot, model, self.options.drive)
         self._greedy = GreedyPlanner(robot, model)
         self._kin = get_kinematics(robot, model)
         self._V = wheel_functions(robot)
         self._task: Task | None = None
+        self._cold: tuple[tuple[float, float], tuple[float, float]] | None = None
 
     # -- state ---------------------------------------------------------------------------------
 
@@ -264,12 +270,35 @@ class MPCPlanner:
         opt = self.options
         drive_s = self._drive_time_s(q) if needs_drive else 0.0
         horizon = 4.0 * (sum(pick[1]) + sum(pick[3]) + sum(pick[4]) + sum(bend_s) + drive_s) + 60
+        again = self._cold_delays() if opt.max_cycles > 1 else None
         return ScheduleProblem(
             pre=pick[0], melt=pick[1], hold=pick[2], solidify=pick[3], rigid_in=pick[4],
             heater_now=self._heater, bend_s=bend_s, drive_s=drive_s,
             power_w=opt.heater_power_w, energy_weight_s_per_j=opt.energy_weight_s_per_j,
-            switch_cost_s=opt.switch_cost_s, horizon_s=horizon,
+            switch_cost_s=opt.switch_cost_s, horizon_s=horizon * opt.max_cycles,
+            pre_again=None if again is None else again[0],
+            melt_again=None if again is None else again[1],
         )
+
+    def _cold_delays(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """(pre, melt) of heating a segment at the room temperature: upper bounds for a later
+        cycle, which starts from a segment just solid and warmer."""
+        if self._cold is None:
+            th = self.robot.thermal
+            sp_heat = np.array([th.soft_setpoint_c, th.soft_setpoint_c])
+            limit = 10 * (th.melt_time_s + th.solidify_time_s)
+            dt = self.options.prediction_step_s
+            pres, melts = [], []
+            for j in (0, 1):
+                sim = FibreThermal(self.robot)
+                pre = _time_until(sim, j, sp_heat, lambda s, j=j: s.stiffness[j] != "rigid",
+                                  limit, dt)
+                melts.append(pre + _time_until(sim, j, sp_heat,
+                                               lambda s, j=j: s.stiffness[j] == "soft", limit,
+                                               dt))
+                pres.append(pre)
+            self._cold = ((pres[0], pres[1]), (melts[0], melts[1]))
+        return self._cold
 
     def _goal_radius(self, parts: tuple[str, ...]) -> float:
         """The motion's goal radius in the robot's weighted units (one over its tolerances):

@@ -1,37 +1,47 @@
 """The mode layer of the MPC: a mixed-integer schedule of the heaters and the motion phases.
 
 The remaining task is planned in continuous time from now (t = 0) to its end T, which is itself
-a decision (the horizon shrinks as the task proceeds). Per segment j the decisions are
+a decision (the horizon shrinks as the task proceeds). Each segment j may run up to K heating
+cycles (``max_cycles``; K = 1 is what the MPC uses, since it re-plans whenever something
+changes), and per cycle k the decisions are
 
-* ``c[j]`` (binary): the segment runs a heating cycle (it must when its curvature is to change);
-* ``ta[j] <= tb[j] <= te[j]``: the heater goes on at ``ta`` (or stays on, when it is on now), the
-  segment is bent from ``tb`` for ``w[j]`` seconds, the heater goes off at ``te``;
+* ``c[j,k]`` (binary): the cycle is run (a segment whose curvature is to change runs at least
+  one; cycle k + 1 only after cycle k, which removes symmetric copies);
+* ``ta[j,k] <= tb[j,k] <= te[j,k]``: the heater goes on at ``ta`` (for cycle 0: or stays on,
+  when it is on now), the segment is bent from ``tb`` for ``w[j,k]`` seconds, the heater goes
+  off at ``te``; the bending work is shared among the cycles, ``sum_k w[j,k] = bend_s[j]``;
 
-and for the body ``td`` (start of ``wd`` seconds of rigid driving) with a binary placement:
-*before* the first segment stops being solid, *between* the two cycles, or *after* both are solid
-again. A binary ``y`` orders the two bends when both segments cycle.
+and for the body ``td`` (start of ``wd`` seconds of rigid driving, in one piece). Binaries
+``y[k,m]`` order the bends of cycle k of segment 0 and cycle m of segment 1, and ``z[j,k]``
+put the driving before or after each cycle.
 
 The thermal model's current state gives the delays (a warm segment re-melts sooner): heating
 from now, a segment stays solid for ``pre[j]`` (so the robot may drive rigidly while it heats)
 and is fully molten after ``melt[j]``; after its heater goes off it stays molten ``hold[j]`` and
 is solid again after ``solidify[j]``; a segment that is not solid now is solid at the earliest
-after ``rigid_in[j]``. The rules:
+after ``rigid_in[j]``. A later cycle starts from a solid segment and uses ``pre_again`` and
+``melt_again`` (by default the first cycle's, which the MPC sets from the room temperature: a
+segment that has just solidified is warmer, so these are upper bounds). The rules:
 
 * a bend needs the segment molten: ``tb >= ta + melt``, ``te >= tb + w``;
+* a segment is solid again before its next cycle: ``ta[j,k+1] >= te[j,k] + solidify[j]``;
 * a bend needs the other segment not molten (with both soft only Case 3 moves, which keeps
-  kappa1 - kappa2 fixed: the rank limit of mode [1, 1] leaves no independent bending); with the
-  order y, the first bend ends before the second segment is molten and the second bend begins
-  after the first segment has stopped being molten;
-* driving needs both segments solid (placement constraints above);
-* the end: ``T >= te + solidify`` for every cycling segment, ``T >= rigid_in``, ``T >= td + wd``:
+  kappa1 - kappa2 fixed: the rank limit of mode [1, 1] leaves no independent bending): for
+  every pair of cycles of the two segments, by ``y``, the first bend ends before the other
+  segment is molten and the other's bend begins after the first has stopped being molten;
+* driving needs both segments solid: by ``z[j,k]``, ``td + wd <= ta + pre`` or
+  ``td >= te + solidify`` for every cycle run, and ``td >= rigid_in``;
+* the end: ``T >= te + solidify`` for every cycle run, ``T >= rigid_in``, ``T >= td + wd``:
   the target within tolerance and every segment rigid.
 
 Cost (seconds): ``T + energy_weight * heater power * total heating time + switch_cost * heater
-switches``. The structure never changes, so the HiGHS solver (``casadi.conic``) is built once and
-every re-plan passes new numbers. Its answer is checked (finite, integral, feasible) before use;
-:func:`enumerate_modes` solves the same problem by enumerating every mode sequence (which
-segments cycle, in which order, where the driving goes) with an LP for each, as an independent
-reference.
+switches``. The structure never changes for a given K, so the HiGHS solver
+(``casadi.conic``) is built once and every re-plan passes new numbers. Its answer is checked
+(finite, integral, feasible) before use; :func:`enumerate_modes` solves the same problem by
+enumerating every mode sequence (how many cycles each segment runs, the order of every pair of
+bends, the side of every cycle the driving is on) with an LP for each, as an independent
+reference. With K = 1 there are 13 such sequences; with K = 2, 341; the MILP's size grows as
+K^2 (the pairs of cycles) while the enumeration grows as 2^(K^2).
 """
 
 from __future__ import annotations
@@ -48,21 +58,53 @@ from scipy.optimize import linprog
 
 from ..errors import InputError, require_number
 
-__all__ = ["ScheduleProblem", "Schedule", "ScheduleSolver", "enumerate_modes", "random_problem",
-           "PLACEMENTS"]
+__all__ = ["ScheduleProblem", "Schedule", "Cycle", "ScheduleSolver", "enumerate_modes",
+           "mode_sequences", "random_problem", "PLACEMENTS", "MAX_CYCLES"]
 
 #: How far from 0 or 1 a binary may be and still count as integral.
 INTEGRALITY_TOL = 1e-6
 #: Allowed constraint violation of an accepted answer (seconds).
 FEASIBILITY_TOL = 1e-5
-#: Where the rigid driving can go.
+#: Where the rigid driving can go (with one cycle per segment).
 PLACEMENTS = ("before", "between", "after")
+#: Largest number of cycles per segment the module builds problems for.
+MAX_CYCLES = 6
 
-# variable layout: continuous first, then binaries
-_CONT = ["ta0", "tb0", "te0", "ta1", "tb1", "te1", "td", "T"]
-_BIN = ["c0", "c1", "y", "pb", "pm", "pa"]
-_NAMES = _CONT + _BIN
-_IX = {name: i for i, name in enumerate(_NAMES)}
+
+class _Layout:
+    """Names and indices of the variables for K cycles per segment: continuous first."""
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+        cont = [f"{v}{j}_{c}" for j in (0, 1) for c in range(k) for v in ("ta", "tb", "te", "w")]
+        cont += ["td", "T"]
+        binary = [f"c{j}_{c}" for j in (0, 1) for c in range(k)]
+        binary += [f"y{a}_{b}" for a in range(k) for b in range(k)]
+        binary += [f"z{j}_{c}" for j in (0, 1) for c in range(k)]
+        self.continuous, self.binary = cont, binary
+        self.names = cont + binary
+        self.ix = {name: i for i, name in enumerate(self.names)}
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+
+def check_cycles(max_cycles: object) -> int:
+    """``max_cycles`` if it is an allowed number of cycles per segment, else an InputError."""
+    if isinstance(max_cycles, bool) or not isinstance(max_cycles, int) or not (
+            1 <= max_cycles <= MAX_CYCLES):
+        raise InputError(f"max_cycles must be an integer from 1 to {MAX_CYCLES}, "
+                         f"got {max_cycles!r}")
+    return max_cycles
+
+
+_LAYOUTS: dict[int, _Layout] = {}
+
+
+def _layout(k: int) -> _Layout:
+    if k not in _LAYOUTS:
+        _LAYOUTS[k] = _Layout(check_cycles(k))
+    return _LAYOUTS[k]
 
 
 @dataclass(frozen=True)
@@ -85,6 +127,8 @@ class ScheduleProblem:
         Weights of heater energy and of each heater switch against time.
     horizon_s : float
         Upper bound on every time (the big-M of the disjunctions).
+    pre_again, melt_again : tuple of float or None
+        The delays of a later cycle, from a solid segment (``None``: ``pre`` and ``melt``).
     """
 
     pre: tuple[float, float]
@@ -99,10 +143,15 @@ class ScheduleProblem:
     energy_weight_s_per_j: float = 0.01
     switch_cost_s: float = 2.0
     horizon_s: float = 3000.0
+    pre_again: tuple[float, float] | None = None
+    melt_again: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
-        for name in ("pre", "melt", "hold", "solidify", "rigid_in", "bend_s"):
+        for name in ("pre", "melt", "hold", "solidify", "rigid_in", "bend_s", "pre_again",
+                     "melt_again"):
             vals = getattr(self, name)
+            if vals is None and name.endswith("_again"):
+                continue
             if len(vals) != 2 or not all(math.isfinite(v) and v >= 0 for v in vals):
                 raise InputError(f"schedule {name} must be two finite numbers >= 0, got {vals}")
         if tuple(self.heater_now) not in ((0, 0), (0, 1), (1, 0), (1, 1)):
@@ -112,6 +161,24 @@ class ScheduleProblem:
             require_number(getattr(self, name), f"schedule {name}", strict=False)
         require_number(self.horizon_s, "schedule horizon_s")
 
+    def delays(self, j: int, k: int) -> tuple[float, float]:
+        """(pre, melt) of cycle k of segment j."""
+        if k == 0:
+            return self.pre[j], self.melt[j]
+        pre = self.pre if self.pre_again is None else self.pre_again
+        melt = self.melt if self.melt_again is None else self.melt_again
+        return pre[j], melt[j]
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """One heating cycle of a segment (times from the moment of planning, s)."""
+
+    heat_on_s: float
+    bend_at_s: float
+    bend_s: float
+    heat_off_s: float
+
 
 @dataclass(frozen=True)
 class Schedule:
@@ -119,15 +186,12 @@ class Schedule:
 
     Attributes
     ----------
-    cycle : tuple of bool
-        Which segments run a heating cycle.
-    heat_on_s, bend_at_s, heat_off_s : tuple of float
-        Per segment; meaningless (0) for a segment that does not cycle.
-    drive_at_s : float
-    placement : str
-        Where the driving goes (:data:`PLACEMENTS`).
-    first : int
-        Which segment bends first (when both cycle).
+    cycles : tuple of two tuples of Cycle
+        The cycles each segment runs, in order.
+    drive_before : tuple of two tuples of bool
+        Per cycle run: whether the driving comes before it (else after it).
+    drive_at_s, drive_s : float
+        Start and duration of the rigid driving.
     end_s : float
         The planned task end T.
     cost : float
@@ -136,28 +200,69 @@ class Schedule:
     solve_time_s : float
     """
 
-    cycle: tuple[bool, bool]
-    heat_on_s: tuple[float, float]
-    bend_at_s: tuple[float, float]
-    heat_off_s: tuple[float, float]
+    cycles: tuple[tuple[Cycle, ...], tuple[Cycle, ...]]
+    drive_before: tuple[tuple[bool, ...], tuple[bool, ...]]
     drive_at_s: float
-    placement: str
-    first: int
+    drive_s: float
     end_s: float
     cost: float
     status: str
     solve_time_s: float = 0.0
 
+    @property
+    def cycle(self) -> tuple[bool, bool]:
+        """Whether each segment runs a cycle."""
+        return (bool(self.cycles[0]), bool(self.cycles[1]))
+
+    def _first(self, attr: str) -> tuple[float, float]:
+        return tuple(  # type: ignore[return-value]
+            getattr(c[0], attr) if c else 0.0 for c in self.cycles)
+
+    @property
+    def heat_on_s(self) -> tuple[float, float]:
+        """When each segment's first cycle heats (0 for a segment without one)."""
+        return self._first("heat_on_s")
+
+    @property
+    def bend_at_s(self) -> tuple[float, float]:
+        return self._first("bend_at_s")
+
+    @property
+    def heat_off_s(self) -> tuple[float, float]:
+        return self._first("heat_off_s")
+
+    @property
+    def first(self) -> int:
+        """The segment that bends first (0 when only one or neither cycles)."""
+        if all(self.cycle):
+            return int(self.bend_at_s[1] < self.bend_at_s[0])
+        return 0 if self.cycle[0] or not self.cycle[1] else 1
+
+    @property
+    def switches(self) -> int:
+        """Heater switches the plan makes (on and off per cycle)."""
+        return 2 * sum(len(c) for c in self.cycles)
+
+    @property
+    def placement(self) -> str:
+        """Where the driving lies among the cycles: ``"before"`` all, ``"after"`` all, or
+        ``"between"`` (:data:`PLACEMENTS`)."""
+        sides = [b for seg in self.drive_before for b in seg]
+        if all(sides):
+            return "before"
+        return "after" if not any(sides) else "between"
+
     def heater(self, t_s: float) -> tuple[int, int]:
         """The heater requests the plan makes at time t_s after planning."""
         return tuple(  # type: ignore[return-value]
-            int(self.cycle[j] and self.heat_on_s[j] <= t_s + 1e-9 and t_s < self.heat_off_s[j])
+            int(any(c.heat_on_s <= t_s + 1e-9 and t_s < c.heat_off_s for c in self.cycles[j]))
             for j in (0, 1)
         )
 
 
-def _problem_rows(p: ScheduleProblem):  # noqa: ANN202
+def _problem_rows(p: ScheduleProblem, k: int):  # noqa: ANN202
     """Constraint rows ``lo <= a . x <= hi`` as (dict, lo, hi), bounds and the cost vector."""
+    lay = _layout(k)
     big = p.horizon_s
     rows: list[tuple[dict[str, float], float, float]] = []
     inf = math.inf
@@ -166,111 +271,118 @@ def _problem_rows(p: ScheduleProblem):  # noqa: ANN202
         rows.append((terms, -inf, rhs))
 
     for j in (0, 1):
-        ta, tb, te, c, o = f"ta{j}", f"tb{j}", f"te{j}", f"c{j}", 1 - j
-        # a non-cycling segment keeps its times at 0
-        for t in (ta, tb, te):
-            le({t: 1.0, c: -big}, 0.0)
-        le({ta: 1.0, tb: -1.0}, 0.0)
-        # bend when molten: tb >= ta + melt (if cycling)
-        le({ta: 1.0, tb: -1.0, c: big}, big - p.melt[j])
-        # heater stays on through the bend: te >= tb + w
-        le({tb: 1.0, te: -1.0, c: big}, big - p.bend_s[j])
-        # end after solidifying, and after a segment that is warm now is solid
-        le({te: 1.0, "T": -1.0, c: big}, big - p.solidify[j])
+        for c in range(k):
+            ta, tb, te, w, cj = (f"ta{j}_{c}", f"tb{j}_{c}", f"te{j}_{c}", f"w{j}_{c}",
+                                 f"c{j}_{c}")
+            pre, melt = p.delays(j, c)
+            # a cycle not run keeps its times and its work at 0
+            for t in (ta, tb, te, w):
+                le({t: 1.0, cj: -big}, 0.0)
+            le({ta: 1.0, tb: -1.0}, 0.0)
+            # bend when molten: tb >= ta + melt (if run)
+            le({ta: 1.0, tb: -1.0, cj: big}, big - melt)
+            # heater stays on through the bend: te >= tb + w
+            le({tb: 1.0, w: 1.0, te: -1.0}, 0.0)
+            # end after solidifying
+            le({te: 1.0, "T": -1.0, cj: big}, big - p.solidify[j])
+            # the driving is before this cycle stops being solid or after it is solid again
+            z = f"z{j}_{c}"
+            le({"td": 1.0, ta: -1.0, z: big, cj: big}, 2 * big - p.drive_s + pre)  # z = 1
+            le({te: 1.0, "td": -1.0, z: -big, cj: big}, big - p.solidify[j])  # z = 0
+            if c + 1 < k:  # the next cycle only after this one, once solid again
+                nxt = f"c{j}_{c + 1}"
+                le({nxt: 1.0, cj: -1.0}, 0.0)
+                le({te: 1.0, f"ta{j}_{c + 1}": -1.0, nxt: big}, big - p.solidify[j])
         le({"T": -1.0}, -p.rigid_in[j])
-        # order of the two bends (both cycling): y = 1 means segment 0 bends first; the rows
-        # below hold when j bends first and both cycle, and relax by big * (each that fails)
-        slack_const = 3.0 * big if j == 0 else 2.0 * big
-        relax = {"y": big if j == 0 else -big, "c0": big, "c1": big}
-        # bend j ends before the other is molten: tb_j + w_j <= ta_o + melt_o
-        le({tb: 1.0, f"ta{o}": -1.0, **relax}, slack_const + p.melt[o] - p.bend_s[j])
-        # the other's bend starts after j has stopped being molten: te_j + hold_j <= tb_o
-        le({te: 1.0, f"tb{o}": -1.0, **relax}, slack_const - p.hold[j])
-        # driving before j stops being solid: td + wd <= ta_j + pre_j
-        le({"td": 1.0, ta: -1.0, "pb": big, c: big}, 2 * big - p.drive_s + p.pre[j])
-        # driving after j is solid again: td >= te_j + solidify_j
-        le({te: 1.0, "td": -1.0, "pa": big, c: big}, 2 * big - p.solidify[j])
-        # nothing drives before a warm segment is solid
-        le({"td": -1.0}, -p.rigid_in[j])
-    # between: first segment solid again, second not yet non-solid
-    # y = 1: td >= te0 + sol0 and td + wd <= ta1 + pre1; y = 0: mirrored
-    le({"te0": 1.0, "td": -1.0, "pm": big, "y": big}, 2 * big - p.solidify[0])
-    le({"td": 1.0, "ta1": -1.0, "pm": big, "y": big}, 2 * big - p.drive_s + p.pre[1])
-    le({"te1": 1.0, "td": -1.0, "pm": big, "y": -big}, big - p.solidify[1])
-    le({"td": 1.0, "ta0": -1.0, "pm": big, "y": -big}, big - p.drive_s + p.pre[0])
-    le({"pm": 1.0, "c0": -1.0}, 0.0)
-    le({"pm": 1.0, "c1": -1.0}, 0.0)
-    rows.append(({"pb": 1.0, "pm": 1.0, "pa": 1.0}, 1.0, 1.0))
+        le({"td": -1.0}, -p.rigid_in[j])  # nothing drives before a warm segment is solid
+        # the bending work is shared among the cycles
+        rows.append(({f"w{j}_{c}": 1.0 for c in range(k)}, p.bend_s[j], p.bend_s[j]))
+    # every pair of cycles of the two segments bends one after the other:
+    # y = 1: cycle a of segment 0 first; the rows relax by big for each condition that fails
+    for a in range(k):
+        for b in range(k):
+            y, c0, c1 = f"y{a}_{b}", f"c0_{a}", f"c1_{b}"
+            _, melt0 = p.delays(0, a)
+            _, melt1 = p.delays(1, b)
+            both = {c0: big, c1: big}
+            # 0 first: tb0 + w0 <= ta1 + melt1 and te0 + hold0 <= tb1
+            le({f"tb0_{a}": 1.0, f"w0_{a}": 1.0, f"ta1_{b}": -1.0, y: big, **both},
+               3 * big + melt1)
+            le({f"te0_{a}": 1.0, f"tb1_{b}": -1.0, y: big, **both}, 3 * big - p.hold[0])
+            # 1 first: mirrored
+            le({f"tb1_{b}": 1.0, f"w1_{b}": 1.0, f"ta0_{a}": -1.0, y: -big, **both},
+               2 * big + melt0)
+            le({f"te1_{b}": 1.0, f"tb0_{a}": -1.0, y: -big, **both}, 2 * big - p.hold[1])
     le({"td": 1.0, "T": -1.0}, -p.drive_s)
-    lbx = np.zeros(len(_NAMES))
-    ubx = np.full(len(_NAMES), p.horizon_s)
-    for name in _BIN:
-        ubx[_IX[name]] = 1.0
+    lbx = np.zeros(len(lay))
+    ubx = np.full(len(lay), p.horizon_s)
+    for name in lay.binary:
+        ubx[lay.ix[name]] = 1.0
     for j in (0, 1):
         if p.bend_s[j] > 0:
-            lbx[_IX[f"c{j}"]] = 1.0  # a curvature to change needs a cycle
+            lbx[lay.ix[f"c{j}_0"]] = 1.0  # a curvature to change needs a cycle
         if p.heater_now[j]:
-            ubx[_IX[f"ta{j}"]] = 0.0  # a heater that is on goes on (or off at once)
-    cost = np.zeros(len(_NAMES))
-    cost[_IX["T"]] = 1.0
+            ubx[lay.ix[f"ta{j}_0"]] = 0.0  # a heater that is on goes on (or off at once)
+    cost = np.zeros(len(lay))
+    cost[lay.ix["T"]] = 1.0
     heat = p.energy_weight_s_per_j * p.power_w
     for j in (0, 1):
-        cost[_IX[f"te{j}"]] += heat
-        cost[_IX[f"ta{j}"]] -= heat
-        # switches: a new cycle is on + off (2); a heater on now switches off once either way
-        cost[_IX[f"c{j}"]] += 0.0 if p.heater_now[j] else 2.0 * p.switch_cost_s
+        for c in range(k):
+            cost[lay.ix[f"te{j}_{c}"]] += heat
+            cost[lay.ix[f"ta{j}_{c}"]] -= heat
+            # switches: a new cycle is on + off (2); a heater on now switches off once anyway
+            on_now = c == 0 and p.heater_now[j]
+            cost[lay.ix[f"c{j}_{c}"]] += 0.0 if on_now else 2.0 * p.switch_cost_s
     offset = p.switch_cost_s * sum(p.heater_now)
     return rows, lbx, ubx, cost, offset
 
 
-def _matrix(rows) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:  # noqa: ANN001
+def _matrix(rows, k: int) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:  # noqa: ANN001
+    ix = _layout(k).ix
     ri, ci, vals, lo, hi = [], [], [], [], []
     for i, (terms, lo_i, hi_i) in enumerate(rows):
         for name, v in terms.items():
             ri.append(i)
-            ci.append(_IX[name])
+            ci.append(ix[name])
             vals.append(v)
         lo.append(lo_i)
         hi.append(hi_i)
-    amat = sp.csc_matrix((vals, (ri, ci)), shape=(len(rows), len(_NAMES)))
+    amat = sp.csc_matrix((vals, (ri, ci)), shape=(len(rows), len(ix)))
     amat.sum_duplicates()
     amat.sort_indices()
     return amat, np.asarray(lo), np.asarray(hi)
 
 
-def _to_schedule(x: np.ndarray, p: ScheduleProblem, cost: float, status: str,
+def _to_schedule(x: np.ndarray, p: ScheduleProblem, k: int, cost: float, status: str,
                  elapsed: float) -> Schedule:
-    cyc = (bool(round(x[_IX["c0"]])), bool(round(x[_IX["c1"]])))
-    place = PLACEMENTS[int(np.argmax([x[_IX["pb"]], x[_IX["pm"]], x[_IX["pa"]]]))]
-    return Schedule(
-        cycle=cyc,
-        heat_on_s=(float(x[_IX["ta0"]]), float(x[_IX["ta1"]])),
-        bend_at_s=(float(x[_IX["tb0"]]), float(x[_IX["tb1"]])),
-        heat_off_s=(float(x[_IX["te0"]]), float(x[_IX["te1"]])),
-        drive_at_s=float(x[_IX["td"]]),
-        placement=place,
-        first=0 if round(x[_IX["y"]]) == 1 else 1,
-        end_s=float(x[_IX["T"]]),
-        cost=cost,
-        status=status,
-        solve_time_s=elapsed,
-    )
+    ix = _layout(k).ix
+    run = [[c for c in range(k) if round(x[ix[f"c{j}_{c}"]]) == 1] for j in (0, 1)]
+    cycles = tuple(
+        tuple(Cycle(float(x[ix[f"ta{j}_{c}"]]), float(x[ix[f"tb{j}_{c}"]]),
+                    float(x[ix[f"w{j}_{c}"]]), float(x[ix[f"te{j}_{c}"]])) for c in run[j])
+        for j in (0, 1))
+    before = tuple(tuple(bool(round(x[ix[f"z{j}_{c}"]])) for c in run[j]) for j in (0, 1))
+    return Schedule(cycles=cycles, drive_before=before,  # type: ignore[arg-type]
+                    drive_at_s=float(x[ix["td"]]),
+                    drive_s=p.drive_s, end_s=float(x[ix["T"]]), cost=cost, status=status,
+                    solve_time_s=elapsed)
 
 
-def check_answer(x: object, p: ScheduleProblem) -> np.ndarray | None:
+def check_answer(x: object, p: ScheduleProblem, max_cycles: int = 1) -> np.ndarray | None:
     """Return x (binaries rounded) when it is finite, integral and feasible; else ``None``."""
+    lay = _layout(max_cycles)
     arr = np.asarray(x, dtype=float).ravel()
-    if arr.shape != (len(_NAMES),) or not np.all(np.isfinite(arr)):
+    if arr.shape != (len(lay),) or not np.all(np.isfinite(arr)):
         return None
-    rows, lbx, ubx, _, _ = _problem_rows(p)
-    ib = [_IX[n] for n in _BIN]
+    rows, lbx, ubx, _, _ = _problem_rows(p, max_cycles)
+    ib = [lay.ix[n] for n in lay.binary]
     if np.any(np.abs(arr[ib] - np.round(arr[ib])) > INTEGRALITY_TOL):
         return None
     arr = arr.copy()
     arr[ib] = np.round(arr[ib])
     if np.any(arr < lbx - FEASIBILITY_TOL) or np.any(arr > ubx + FEASIBILITY_TOL):
         return None
-    amat, lo, hi = _matrix(rows)
+    amat, lo, hi = _matrix(rows, max_cycles)
     ax = amat @ arr
     if np.any(ax < lo - FEASIBILITY_TOL) or np.any(ax > hi + FEASIBILITY_TOL):
         return None
@@ -284,27 +396,37 @@ class ScheduleSolver:
     ----------
     time_limit_s : float
         HiGHS time limit per solve; an answer that is not optimal is refused.
+    max_cycles : int
+        Heating cycles allowed per segment (K).
     """
 
-    def __init__(self, time_limit_s: float = 1.0) -> None:
+    def __init__(self, time_limit_s: float = 1.0, max_cycles: int = 1) -> None:
+        self.max_cycles = check_cycles(max_cycles)
+        lay = _layout(max_cycles)
         probe = ScheduleProblem((1, 1), (1, 1), (1, 1), (1, 1), (1, 1), (0, 0), (1, 1), 1.0)
-        rows, *_ = _problem_rows(probe)
-        amat, _, _ = _matrix(rows)
+        rows, *_ = _problem_rows(probe, max_cycles)
+        amat, _, _ = _matrix(rows, max_cycles)
         # every coefficient that any problem can have is structurally present in the probe
         self._pattern = ca.Sparsity(amat.shape[0], amat.shape[1], amat.indptr.tolist(),
                                     amat.indices.tolist())
-        discrete = [name in _BIN for name in _NAMES]
+        discrete = [name in lay.binary for name in lay.names]
         self._solver = ca.conic("schedule", "highs",
-                                {"h": ca.Sparsity(len(_NAMES), len(_NAMES)), "a": self._pattern},
+                                {"h": ca.Sparsity(len(lay), len(lay)), "a": self._pattern},
                                 {"discrete": discrete, "error_on_fail": False,
                                  "highs": {"output_flag": False, "time_limit": time_limit_s,
                                            "mip_rel_gap": 1e-9, "mip_abs_gap": 1e-7}})
         self.builds = 1
         self.solves = 0
 
+    @property
+    def n_variables(self) -> tuple[int, int]:
+        """(continuous, binary) variables of the MILP."""
+        lay = _layout(self.max_cycles)
+        return len(lay.continuous), len(lay.binary)
+
     def _data(self, p: ScheduleProblem):  # noqa: ANN202
-        rows, lbx, ubx, cost, offset = _problem_rows(p)
-        amat, lo, hi = _matrix(rows)
+        rows, lbx, ubx, cost, offset = _problem_rows(p, self.max_cycles)
+        amat, lo, hi = _matrix(rows, self.max_cycles)
         if amat.nnz != self._pattern.nnz():  # cannot happen: the rows' structure is fixed
             raise RuntimeError("schedule constraint pattern changed")
         return ca.DM(self._pattern, amat.data), lo, hi, lbx, ubx, cost, offset
@@ -320,47 +442,69 @@ class ScheduleSolver:
             return None
         if not self._solver.stats().get("success", False):
             return None
-        x = check_answer(np.asarray(res["x"]).ravel(), problem)
+        x = check_answer(np.asarray(res["x"]).ravel(), problem, self.max_cycles)
         if x is None:
             return None
-        return _to_schedule(x, problem, float(cost @ x + offset), "optimal",
+        return _to_schedule(x, problem, self.max_cycles, float(cost @ x + offset), "optimal",
                             time.perf_counter() - t0)
 
 
-def enumerate_modes(problem: ScheduleProblem) -> Schedule | None:
-    """Solve by enumerating every mode sequence: which segments cycle, the order of the bends
-    and the placement of the driving, each an LP (scipy's HiGHS) with the binaries fixed.
+def mode_sequences(max_cycles: int = 1) -> list[dict[str, int]]:
+    """Every assignment of the binaries that is a distinct mode sequence: how many cycles each
+    segment runs (n0, n1), the order of every pair of cycles run and the side of every cycle
+    run that the driving is on (the binaries of cycles not run fixed at 0)."""
+    k = check_cycles(max_cycles)
+    out = []
+    for n0, n1 in itertools.product(range(k + 1), repeat=2):
+        pairs = [(a, b) for a in range(n0) for b in range(n1)]
+        runs = [(j, c) for j, n in ((0, n0), (1, n1)) for c in range(n)]
+        for ys in itertools.product((0, 1), repeat=len(pairs)):
+            for zs in itertools.product((0, 1), repeat=len(runs)):
+                fixed = {f"c{j}_{c}": int(c < (n0, n1)[j]) for j in (0, 1) for c in range(k)}
+                fixed.update({f"y{a}_{b}": 0 for a in range(k) for b in range(k)})
+                fixed.update({f"z{j}_{c}": 0 for j in (0, 1) for c in range(k)})
+                fixed.update({f"y{a}_{b}": v for (a, b), v in zip(pairs, ys, strict=True)})
+                fixed.update({f"z{j}_{c}": v for (j, c), v in zip(runs, zs, strict=True)})
+                out.append(fixed)
+    return out
+
+
+def enumerate_modes(problem: ScheduleProblem, max_cycles: int = 1) -> Schedule | None:
+    """Solve by enumerating every mode sequence (:func:`mode_sequences`), each an LP (scipy's
+    HiGHS) with the binaries fixed.
 
     An independent reference for :class:`ScheduleSolver` (it shares only the row builder).
     """
     t0 = time.perf_counter()
-    rows, lbx, ubx, cost, offset = _problem_rows(problem)
-    amat, lo, hi = _matrix(rows)
+    lay = _layout(max_cycles)
+    rows, lbx, ubx, cost, offset = _problem_rows(problem, max_cycles)
+    amat, lo, hi = _matrix(rows, max_cycles)
+    a_ub = sp.vstack([amat, -amat]).tocsr()
+    b_ub = np.concatenate([hi, -lo])
+    finite = np.isfinite(b_ub)
+    a_ub, b_ub = a_ub[finite], b_ub[finite]
     best: tuple[float, np.ndarray] | None = None
-    for c0, c1, y, place in itertools.product((0, 1), (0, 1), (0, 1), range(3)):
-        fixed = {"c0": c0, "c1": c1, "y": y, "pb": int(place == 0), "pm": int(place == 1),
-                 "pa": int(place == 2)}
+    for fixed in mode_sequences(max_cycles):
         lb, ub = lbx.copy(), ubx.copy()
         ok = True
         for name, v in fixed.items():
-            i = _IX[name]
+            i = lay.ix[name]
             if v < lb[i] - 1e-12 or v > ub[i] + 1e-12:
                 ok = False
+                break
             lb[i] = ub[i] = v
         if not ok:
             continue
-        a_ub = sp.vstack([amat, -amat]).tocsr()
-        b_ub = np.concatenate([hi, -lo])
-        finite = np.isfinite(b_ub)
-        bounds = list(zip(lb, ub, strict=True))
-        res = linprog(cost, A_ub=a_ub[finite], b_ub=b_ub[finite], bounds=bounds, method="highs")
+        res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=list(zip(lb, ub, strict=True)),
+                      method="highs")
         if res.status == 0:
             value = float(res.fun + offset)
             if best is None or value < best[0] - 1e-9:
                 best = (value, res.x)
     if best is None:
         return None
-    return _to_schedule(best[1], problem, best[0], "enumerated", time.perf_counter() - t0)
+    return _to_schedule(best[1], problem, max_cycles, best[0], "enumerated",
+                        time.perf_counter() - t0)
 
 
 def random_problem(rng: np.random.Generator) -> ScheduleProblem:
