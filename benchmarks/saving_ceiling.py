@@ -1,0 +1,79 @@
+"""How much shorter than greedy's any planner could make the tasks of a bench sweep.
+
+Usage: ``python benchmarks/saving_ceiling.py bench-out/runs.jsonl``
+
+Per kind of task (how many segments are to be reshaped: 0, 1 or 2) and group (the paper's, the
+random suite, the scenarios): greedy's mean task time, the MPC's mean saving against it, and the
+*ceiling*, the mean saving of a planner that took the least possible time on every task:
+
+* a task that reshapes a segment: the proven lower bound of :mod:`twosr_mpc.bounds` (no planner
+  through the thermal plant can beat it, so this ceiling is itself an upper bound);
+* a rigid-only drive, whose proven bound (wheel-speed limits alone) is loose: the optimum of the
+  minimum-time drive NLP on a fine grid (:class:`~twosr_mpc.planners.drive.MinTimeDrive` with
+  200 steps, the whole tolerance as the goal ball, from rest, a first step of 1 ms): a numerical
+  optimum of the plant's own limits, not a proof, so this part of the ceiling is an estimate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+
+import numpy as np
+
+from twosr_mpc import load_robot
+from twosr_mpc.planners.drive import DriveOptions, MinTimeDrive
+from twosr_mpc.tasks import find_case
+
+GROUPS = (("paper", "paper-"), ("random", "random-"), ("scenarios", ("cylinder-", "cube-")))
+#: Steps of the fine minimum-time drive, and the length of its first step (s).
+FINE_STEPS = 200
+FIRST_STEP_S = 1e-3
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", help="runs.jsonl of a bench sweep with the mpc and greedy planners")
+    args = parser.parse_args()
+    robot = load_robot()
+    drive = MinTimeDrive(robot, options=DriveOptions(horizon=FINE_STEPS, max_cpu_s=60.0,
+                                                     max_iter=1000))
+    with open(args.runs, encoding="utf-8") as fh:
+        rows = [json.loads(line) for line in fh if line.strip()]
+    by: dict[str, dict[str, dict]] = {}
+    for r in rows:
+        if r["success"]:
+            by.setdefault(r["task"], {})[r["planner"]] = r
+    print("| tasks | segments reshaped | n | greedy mean (s) | MPC saving | ceiling |")
+    print("|---|---|---|---|---|---|")
+    for name, prefix in GROUPS:
+        kinds: dict[int, list[tuple[float, float, float]]] = {}
+        for task_name, pair in sorted(by.items()):
+            if not task_name.startswith(prefix) or not {"mpc", "greedy"} <= set(pair):
+                continue
+            task = find_case(task_name, robot)
+            tol = task.tol(robot)
+            kind = int(np.sum(np.abs(task.target_q[3:] - task.start_q[3:])
+                              > tol.curvature_per_m))
+            greedy = pair["greedy"]["task_time_s"]
+            best = pair["mpc"]["lower_bound_s"]
+            if kind == 0:
+                drive.reset()
+                plan = drive.plan(0.0, task.start_q, task.target_q, 1.0, np.zeros(4),
+                                  FIRST_STEP_S)
+                if plan is not None:
+                    best = max(best, plan.end_time_s)
+            kinds.setdefault(kind, []).append(
+                (greedy, 1 - pair["mpc"]["task_time_s"] / greedy, 1 - best / greedy))
+        every = [v for vals in kinds.values() for v in vals]
+        for kind in sorted(kinds) + ["all"]:
+            vals = every if kind == "all" else kinds[kind]
+            if not vals or (kind == "all" and len(kinds) < 2):
+                continue
+            g, m, c = (statistics.mean(v[i] for v in vals) for i in range(3))
+            print(f"| {name} | {kind} | {len(vals)} | {g:.1f} | {m:.1%} | {c:.1%} |")
+
+
+if __name__ == "__main__":
+    main()
