@@ -35,7 +35,7 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import Executor, Future, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -130,6 +130,13 @@ def run_one(run: BenchRun, robot_path: str | None = None) -> dict:
         "compute_max_s": float(np.max(c)) if c.size else 0.0,
         "wall_s": wall, "planner_status": dict(res.planner_status),
     }
+
+
+def _write_text(path: Path, text: str) -> None:
+    def write(f: IO[Any]) -> None:
+        f.write(text)
+
+    write_atomic(path, write)
 
 
 def _error_row(run: BenchRun, exc: BaseException) -> dict:
@@ -260,17 +267,16 @@ def run_bench(
                 executor.submit(run_one, r, robot_path): r for r in todo}
             try:
                 for fut in as_completed(futures):
-                    exc = fut.exception()
-                    finish(futures[fut], None if exc else fut.result(), exc)
+                    failure = fut.exception()
+                    finish(futures[fut], None if failure else fut.result(), failure)
             except BaseException:
                 for fut in futures:
                     fut.cancel()
                 raise
 
     ordered = [rows[k] for k in unique]
-    write_atomic(out / RUNS_CSV, lambda f: f.write(_csv_text(ordered)))
-    summary = summarise(ordered)
-    write_atomic(out / SUMMARY_MD, lambda f: f.write(summary))
+    _write_text(out / RUNS_CSV, _csv_text(ordered))
+    _write_text(out / SUMMARY_MD, summarise(ordered))
     write_plots(ordered, out)
     return ordered
 

@@ -188,7 +188,7 @@ class _DriveNlp:
         self.h_ref = 0.02
         xs, gs = [big_t], []
         pk, omega_before = p0, omega_prev
-        reg = 0.0
+        reg = ca.SX(0.0)
         wheel_bound = opt.speed_margin * w_max
         for k in range(n):
             h = hold if k == 0 else (big_t - hold) / (n - 1)

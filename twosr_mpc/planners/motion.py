@@ -313,7 +313,7 @@ class _Nlp:
         # q0, q_goal, goal radius (, omega_prev)
         p = ca.SX.sym("p", 11 + (nw if self.accel else 0))
         q0, qg, radius = p[:5], p[5:10], p[10]
-        omega_before = p[11:] if self.accel else None
+        omega_before = p[11:]  # empty without the acceleration limit
         rate_bound = robot.motors.max_wheel_accel_rad_s2 * h
         xs, gs, res, norms = [], [], [], []
         qk = q0
@@ -361,7 +361,7 @@ class _Nlp:
             solver_opts["hess_lag"] = ca.Function(
                 "gauss_newton", [x, p, lam_f, lam_g], [ca.triu(2.0 * lam_f * ca.mtimes(jr.T, jr))],
                 ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-        for name, value in opt.ipopt_options:
+        for name, value in dict(opt.ipopt_options).items():
             solver_opts[f"ipopt.{name}"] = value
         self.solver = ca.nlpsol(f"motion_{model}_{sigma[0]}{sigma[1]}_"
                                 + "".join(map(str, columns)), "ipopt",
@@ -717,7 +717,12 @@ class MotionPlanner:
         q = q0.copy()
         bound = np.maximum(nlp.limit, np.abs(q0[3:]))
         for k in range(n):
-            raw = self._proportional(nlp, q, goal) if v_seq is None else v_seq[k]
+            if v_seq is not None:
+                raw = v_seq[k]
+            elif goal is not None:
+                raw = self._proportional(nlp, q, goal)
+            else:
+                raise ValueError("_rollout needs a goal or an input sequence")
             v = self._limit(nlp, q, raw)
             q_next = np.asarray(self._kin.step(q, nlp.sigma, v, h)).ravel()
             if not np.all(np.isfinite(q_next)):

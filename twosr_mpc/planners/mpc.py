@@ -260,9 +260,10 @@ class MPCPlanner:
 
     def _problem(self, q: np.ndarray, needs_bend: tuple[bool, bool],
                  needs_drive: bool) -> ScheduleProblem:
-        bend_s = tuple(self._bend_time_s(q, j) if needs_bend[j] else 0.0 for j in (0, 1))
+        b0, b1 = (self._bend_time_s(q, j) if needs_bend[j] else 0.0 for j in (0, 1))
+        bend_s = (b0, b1)
         delays = [self._delays(j, bend_s[j]) for j in (0, 1)]
-        pick = [tuple(d[i] for d in delays) for i in range(5)]
+        pick = [(delays[0][i], delays[1][i]) for i in range(5)]
         finite = all(math.isfinite(v) for row in pick for v in row) and all(
             math.isfinite(b) for b in bend_s)
         if not finite:

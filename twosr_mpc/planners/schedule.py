@@ -510,11 +510,17 @@ def enumerate_modes(problem: ScheduleProblem, max_cycles: int = 1) -> Schedule |
 def random_problem(rng: np.random.Generator) -> ScheduleProblem:
     """A random problem of every kind (delays, heaters on or off, work, weights), for tests and
     benchmarks of the mode layer."""
+    pre, melt, hold, solidify = (rng.uniform(lo, hi, 2) for lo, hi in
+                                 ((0, 50), (50, 110), (0, 8), (60, 100)))
+    rigid_in, heater = rng.choice([0.0, 30.0], 2), rng.integers(0, 2, 2)
+    bend = rng.choice([0.0, 1.5, 3.0], 2)
+
+    def pair(a: np.ndarray) -> tuple[float, float]:
+        return float(a[0]), float(a[1])
+
     return ScheduleProblem(
-        pre=tuple(rng.uniform(0, 50, 2)), melt=tuple(rng.uniform(50, 110, 2)),
-        hold=tuple(rng.uniform(0, 8, 2)), solidify=tuple(rng.uniform(60, 100, 2)),
-        rigid_in=tuple(rng.choice([0.0, 30.0], 2)),
-        heater_now=tuple(int(x) for x in rng.integers(0, 2, 2)),
-        bend_s=tuple(rng.choice([0.0, 1.5, 3.0], 2)), drive_s=float(rng.choice([0.0, 2.0, 45.0])),
+        pre=pair(pre), melt=pair(melt), hold=pair(hold), solidify=pair(solidify),
+        rigid_in=pair(rigid_in), heater_now=(int(heater[0]), int(heater[1])), bend_s=pair(bend),
+        drive_s=float(rng.choice([0.0, 2.0, 45.0])),
         energy_weight_s_per_j=float(rng.choice([0.0, 0.01, 0.1])),
         switch_cost_s=float(rng.choice([0.0, 2.0, 30.0])))
