@@ -157,6 +157,11 @@ class MPCPlanner:
         self.scheduler = scheduler or ScheduleSolver(max_cycles=self.options.max_cycles)
         self.motion = MotionPlanner(robot, model, self.options.motion)
         self.drive = MinTimeDrive(robot, model, self.options.drive)
+        # build every NLP now (once per process), not in the first control step that needs it
+        if self.options.min_time_drive:
+            self.drive.prepare()
+        for columns, mode in ((_RIGID_COLUMNS, RIGID), ((0,), (1, 0)), ((1,), (0, 1))):
+            self.motion.prepare(columns, mode)
         self._greedy = GreedyPlanner(robot, model)
         self._kin = get_kinematics(robot, model)
         self._V = wheel_functions(robot)
