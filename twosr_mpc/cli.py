@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import sys
 import time
@@ -17,22 +18,28 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .errors import InputError, TwosrError
+from .errors import InputError, TwosrError, require_count, require_number
 from .kinematics import MODELS, integrate
-from .modes import as_q, as_sigma, mode_name
+from .modes import as_sigma, mode_name
 from .params import Robot, load_robot
 from .planners import PLANNERS
-from .plant import FAULTS, FaultSpec, PlantOptions
+from .plant import FAULTS, MAX_SLIP_SIGMA, FaultSpec, PlantOptions
 from .results import write_json
-from .simulate import PLANTS, RunResult, solve
-from .tasks import Task, find_case
+from .simulate import MAX_TIME_S, PLANTS, RunResult, solve
+from .tasks import Task, find_case, task_configuration
 
 __all__ = ["main", "build_parser"]
 
 EXIT_REACHED, EXIT_NOT_REACHED, EXIT_BAD_INPUT = 0, 1, 2
 
-_NUMERIC_OPTIONS = ("--start", "--target", "--sigma", "--velocity")
-_NEGATIVE = re.compile(r"^-[\d.]")
+#: Options whose value is a number or a list of numbers, and so may start with a minus sign.
+_NUMERIC_OPTIONS = ("--start", "--target", "--sigma", "--velocity", "--slip", "--seed",
+                    "--max-time", "--start-c", "--duration", "--dt", "--seeds", "--jobs")
+#: A value, not an option: a negative number (also -inf, -nan) or a comma-separated list.
+_NEGATIVE = re.compile(r"^-(?:[\d.]|inf|nan)|^-[^-].*,", re.IGNORECASE)
+#: Most parallel worker processes of ``bench -j`` and most runs of one sweep.
+MAX_JOBS = 256
+MAX_BENCH_RUNS = 1_000_000
 
 
 class _Parser(argparse.ArgumentParser):
@@ -60,7 +67,8 @@ def parse_numbers(text: str, n: int, what: str) -> np.ndarray:
 
 
 def _join_negative_values(argv: Sequence[str]) -> list[str]:
-    """Let ``--start -0.1,0,...`` through: argparse would take the value for an option."""
+    """Let ``--start -0.1,0,...`` (or ``--max-time -inf``) through: argparse would take the value
+    for an option and report a missing value instead of the bad number."""
     out: list[str] = []
     it = iter(range(len(argv)))
     for i in it:
@@ -91,13 +99,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plant", default="thermal", choices=PLANTS,
                    help="thermal: stiffness follows the heaters (default); ideal: instant")
     p.add_argument("--slip", type=float, default=0.0, metavar="SIGMA",
-                   help="relative wheel-slip noise (standard deviation, default 0)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the slip noise (default 0)")
+                   help=f"relative wheel-slip noise (standard deviation, 0 to {MAX_SLIP_SIGMA:g}, "
+                        "default 0)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the slip noise (an integer >= 0, default 0)")
     p.add_argument("--fault", action="append", default=[], metavar="KIND:INDEX[@T]",
                    help=f"inject a fault ({', '.join(FAULTS)}) into segment or wheel INDEX "
                         "from time T s on; repeatable")
     p.add_argument("--max-time", type=float, default=3600.0, metavar="S",
-                   help="simulated time limit in seconds (default 3600)")
+                   help=f"simulated time limit in seconds (default 3600, at most {MAX_TIME_S:g})")
     p.add_argument("--json", metavar="FILE", help="write the full result as JSON")
     p.add_argument("--plot", metavar="FILE", help="write a PNG of the motion")
 
@@ -125,7 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"comma-separated planners ({', '.join(PLANNERS)}; default greedy,mpc)")
     b.add_argument("--model", default="exact", choices=MODELS)
     b.add_argument("--slip", type=float, default=0.0, metavar="SIGMA",
-                   help="relative wheel-slip noise (standard deviation, default 0)")
+                   help=f"relative wheel-slip noise (standard deviation, 0 to {MAX_SLIP_SIGMA:g}, "
+                        "default 0)")
     b.add_argument("--seeds", type=int, default=1, metavar="N",
                    help="run the slip seeds 0 .. N-1 (default 1)")
     b.add_argument("--dask", metavar="ADDRESS",
@@ -142,6 +153,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _check_output(path: str | None, suffixes: tuple[str, ...], what: str) -> None:
     if path is None:
         return
+    if "\x00" in path:
+        raise InputError(f"{what} file {path!r}: a path cannot contain a NUL character")
     p = Path(path)
     if suffixes and p.suffix.lower() not in suffixes:
         raise InputError(f"{what} file {path!r} must end in {' or '.join(suffixes)}")
@@ -150,15 +163,22 @@ def _check_output(path: str | None, suffixes: tuple[str, ...], what: str) -> Non
         raise InputError(f"{what} file {path!r}: directory {str(parent)!r} does not exist")
     if p.is_dir():
         raise InputError(f"{what} file {path!r} is a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{what} file {path!r}: directory {str(parent)!r} is not writable")
 
 
 def _check_out_dir(path: str, what: str) -> Path:
+    if "\x00" in path:
+        raise InputError(f"{what} {path!r}: a path cannot contain a NUL character")
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise InputError(f"{what} {path!r} is not a directory")
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
         raise InputError(f"{what} {path!r}: directory {str(parent)!r} does not exist")
+    writable = p if p.is_dir() else parent
+    if not os.access(writable, os.W_OK | os.X_OK):
+        raise InputError(f"{what} {path!r}: directory {str(writable)!r} is not writable")
     return p
 
 
@@ -169,8 +189,8 @@ def _task_from_args(args: argparse.Namespace, robot: Robot) -> Task:
         return find_case(args.case, robot)
     if args.target is None:
         raise InputError("--start needs --target")
-    start = as_q(parse_numbers(args.start, 5, "--start"), robot.geometry, "--start")
-    target = as_q(parse_numbers(args.target, 5, "--target"), robot.geometry, "--target")
+    start = task_configuration(parse_numbers(args.start, 5, "--start"), robot, "--start")
+    target = task_configuration(parse_numbers(args.target, 5, "--target"), robot, "--target")
     return Task.from_arrays("custom", start, target, robot)
 
 
@@ -213,8 +233,8 @@ def _summary(res: RunResult) -> str:
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
-    if not (math.isfinite(args.max_time) and args.max_time > 0):
-        raise InputError(f"--max-time must be a finite number > 0, got {args.max_time}")
+    require_number(args.max_time, "--max-time", maximum=MAX_TIME_S)
+    require_count(args.seed, "--seed")
     _check_output(args.json, (".json",), "--json")
     _check_output(args.plot, (".png",), "--plot")
     options = PlantOptions(slip_sigma=args.slip, seed=args.seed,
@@ -264,10 +284,13 @@ def _cmd_thermal(args: argparse.Namespace) -> int:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     _check_output(args.json, (".json",), "--json")
     robot = load_robot(args.robot)
-    q0 = as_q(parse_numbers(args.start, 5, "--start"), robot.geometry, "--start")
+    q0 = task_configuration(parse_numbers(args.start, 5, "--start"), robot, "--start")
     sigma = as_sigma(parse_numbers(args.sigma, 2, "--sigma"), "--sigma")
     v = parse_numbers(args.velocity, 5, "--velocity")
     traj = integrate(q0, sigma, v, args.duration, robot, args.model, args.dt)
+    if not np.all(np.isfinite(traj.q)):
+        raise InputError("--velocity is too large: the configuration overflowed within "
+                         f"--duration {args.duration:g} s")
     qf = traj.q[-1]
     print(f"simulated {traj.t[-1]:.3f} s in mode {mode_name(sigma)} ({args.model} model): "
           f"{traj.status}")
@@ -325,16 +348,19 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import BenchRun, run_bench, stderr_progress, summarise
 
     planners = _parse_planners(args.planners)
-    if not (math.isfinite(args.slip) and args.slip >= 0):
-        raise InputError(f"--slip must be a finite number >= 0, got {args.slip}")
+    require_number(args.slip, "--slip", strict=False, maximum=MAX_SLIP_SIGMA)
     if args.seeds < 1:
         raise InputError(f"--seeds must be >= 1, got {args.seeds}")
-    if args.jobs < 1:
-        raise InputError(f"-j must be >= 1, got {args.jobs}")
+    if not 1 <= args.jobs <= MAX_JOBS:
+        raise InputError(f"-j must be >= 1 and <= {MAX_JOBS}, got {args.jobs}")
     robot = load_robot(args.robot)
     tasks = _bench_tasks(args, robot)
     client = _dask_client(args.dask) if args.dask is not None else None
     out = _check_out_dir(args.out, "--out")
+    n_runs = len(tasks) * args.seeds * len(planners)
+    if n_runs > MAX_BENCH_RUNS:
+        raise InputError(f"--seeds {args.seeds}: the sweep would have {n_runs} runs, more than "
+                         f"{MAX_BENCH_RUNS}")
     runs = [BenchRun(task, planner, seed, args.model, args.slip)
             for task in tasks for seed in range(args.seeds) for planner in planners]
     if client is not None:

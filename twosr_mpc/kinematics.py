@@ -36,6 +36,7 @@ from .spiral import body_position_derivative_sym, curvature_rate_sym, heading_ra
 
 __all__ = [
     "MODELS",
+    "MAX_INTEGRATION_STEPS",
     "LEVERS",
     "Kinematics",
     "get_kinematics",
@@ -48,6 +49,10 @@ __all__ = [
 ]
 
 MODELS = ("exact", "paper")
+
+#: Most RK4 steps one :func:`integrate` call may take (duration / dt): ~10 s of CasADi calls and
+#: 40 MB of trajectory; more is a typo in the duration or the step.
+MAX_INTEGRATION_STEPS = 1_000_000
 
 #: Which soft-state column each entry of :func:`bend_levers` belongs to: (mode, input index).
 LEVERS: tuple[tuple[tuple[int, int], int], ...] = (
@@ -366,13 +371,17 @@ def integrate(
     """Integrate q_dot = J(q, sigma) v with RK4 at constant sigma and v.
 
     Stops early on the curvature limit of the mode (the last step is shortened to land on it)
-    or, in the exact model, at a kinematic singularity of the driven wheel.
+    or, in the exact model, at a kinematic singularity of the driven wheel. At most
+    :data:`MAX_INTEGRATION_STEPS` steps (``duration_s / dt_s``).
     """
     q = as_q(q0, robot.geometry, "q0")
     sig = as_sigma(sigma)  # type: ignore[arg-type]
     va = as_v(v)
-    require_number(duration_s, "duration", strict=False)
-    require_number(dt_s, "dt")
+    duration_s = require_number(duration_s, "duration", strict=False)
+    dt_s = require_number(dt_s, "dt")
+    if duration_s / dt_s > MAX_INTEGRATION_STEPS:
+        raise InputError(f"duration / dt = {duration_s / dt_s:.3g} steps is more than the "
+                         f"{MAX_INTEGRATION_STEPS} an integration may take")
     kin = get_kinematics(robot, _check_model(model))
     limit = curvature_limit(sig, robot.geometry)
     active = _active_levers(sig, va) if kin.levers is not None else []

@@ -42,6 +42,8 @@ def _vector(value: object, n: int, what: str) -> np.ndarray:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise InputError(f"{what} must be {n} numbers") from None
+    except OverflowError:  # an int beyond the float range
+        raise InputError(f"{what} must be finite, got a number beyond the float range") from None
     if arr.shape != (n,):
         raise InputError(f"{what} must be {n} numbers, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):

@@ -17,7 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError
+from .errors import ConfigError, short_repr
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -36,9 +36,27 @@ __all__ = [
     "load_toml",
     "robot_from_dict",
     "DEFAULT_ROBOT_FILE",
+    "MAX_MAGNITUDE",
+    "MIN_POSITIVE",
+    "ABSOLUTE_ZERO_C",
+    "MAX_FILE_BYTES",
 ]
 
 DEFAULT_ROBOT_FILE = "prototype.toml"
+
+#: Every number in a robot file is at most this in magnitude, and every positive one at least
+#: MIN_POSITIVE: the file is in SI units (the key names say which), where the prototype's values
+#: lie between 1e-4 and 3e4; a value outside [1e-9, 1e9] is a typo or a unit mistake, and would
+#: overflow the models or stall them (a substep of 1e-300 s).
+MAX_MAGNITUDE = 1e9
+MIN_POSITIVE = 1e-9
+#: Temperatures (keys ending in ``_c``) must be above absolute zero.
+ABSOLUTE_ZERO_C = -273.15
+#: Largest robot or suite file read (bytes); the shipped ones are below 10 kB.
+MAX_FILE_BYTES = 1 << 20
+#: Shortest thermal substep (s): 200 substeps a 0.02 s control period. The thermal model's
+#: results move by < 0.1 % from 0.02 s to 0.05 s substeps, so a shorter one only costs time.
+MIN_SUBSTEP_S = 1e-4
 
 
 def _rule(kind: str, **extra: Any) -> Any:
@@ -52,6 +70,10 @@ def _positive() -> Any:
 
 def _real() -> Any:
     return _rule("real")
+
+
+def _temperature() -> Any:
+    return _rule("temperature")
 
 
 @dataclass(frozen=True)
@@ -109,14 +131,14 @@ class Thermal:
     ``solidus_c`` the end of solidification (fully solid below it).
     """
 
-    melting_point_c: float = _real()
-    soft_setpoint_c: float = _real()
-    rigid_setpoint_c: float = _real()
-    ambient_c: float = _real()
+    melting_point_c: float = _temperature()
+    soft_setpoint_c: float = _temperature()
+    rigid_setpoint_c: float = _temperature()
+    ambient_c: float = _temperature()
     melt_time_s: float = _positive()
     solidify_time_s: float = _positive()
-    thermistor_min_c: float = _real()
-    thermistor_max_c: float = _real()
+    thermistor_min_c: float = _temperature()
+    thermistor_max_c: float = _temperature()
     thermistor_min_v: float = _real()
     thermistor_max_v: float = _real()
     # construction of one segment (its length is geometry.segment_length_m)
@@ -125,7 +147,7 @@ class Thermal:
     tube_outer_diameter_m: float = _positive()
     wire_diameter_m: float = _positive()
     # materials
-    solidus_c: float = _real()
+    solidus_c: float = _temperature()
     metal_density_kg_m3: float = _positive()
     metal_specific_heat_j_kg_k: float = _positive()
     metal_latent_heat_j_kg: float = _positive()
@@ -140,7 +162,7 @@ class Thermal:
     # heater circuit
     circuit_resistance_ohm: float = _positive()
     coil_resistance_ohm: float = _positive()
-    resistance_ref_c: float = _real()
+    resistance_ref_c: float = _temperature()
     coil_tempco_per_k: float = _positive()
     driver_time_constant_s: float = _positive()
     supply_voltage_v: float = _positive()
@@ -163,6 +185,7 @@ class Thermal:
         if not self.thermistor_min_v < self.thermistor_max_v:
             raise ConfigError(f"{where}: [thermal] needs thermistor_min_v < thermistor_max_v")
         rules = [
+            (self.max_substep_s >= MIN_SUBSTEP_S, f"max_substep_s >= {MIN_SUBSTEP_S:g}"),
             (self.solidus_c < self.melting_point_c, "solidus_c < melting_point_c"),
             (self.thermistor_min_c < self.ambient_c < self.solidus_c,
              "thermistor_min_c < ambient_c < solidus_c"),
@@ -175,6 +198,9 @@ class Thermal:
              "wire_diameter_m < the metal layer's thickness (tube_inner - rod diameter) / 2"),
             (self.coil_resistance_ohm <= self.circuit_resistance_ohm,
              "coil_resistance_ohm <= circuit_resistance_ohm (the rest is leads and driver)"),
+            (1.0 + self.coil_tempco_per_k * (self.thermistor_min_c - self.resistance_ref_c) > 0.0,
+             "a positive coil resistance down to thermistor_min_c: 1 + coil_tempco_per_k * "
+             "(thermistor_min_c - resistance_ref_c) > 0"),
         ]
         for ok, rule in rules:
             if not ok:
@@ -250,20 +276,32 @@ def _check_value(rule: str, value: Any, key: str) -> Any:
         if not isinstance(value, str):
             raise ConfigError(f"{key} must be a string, got {type(value).__name__}")
         return value
-    if rule in ("positive", "real"):
-        if not _is_number(value):
-            raise ConfigError(f"{key} must be a number, got {type(value).__name__}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ConfigError(f"{key} must be finite, got {value}")
-        if rule == "positive" and value <= 0.0:
-            raise ConfigError(f"{key} must be > 0, got {value}")
-        return value
+    if rule in ("positive", "real", "temperature"):
+        return _check_real(rule, value, key)
     if rule == "positive_triple":
         if not isinstance(value, list) or len(value) != 3:
             raise ConfigError(f"{key} must be a list of 3 numbers")
         return tuple(_check_value("positive", v, f"{key}[{i}]") for i, v in enumerate(value))
     raise AssertionError(f"unknown rule {rule!r}")  # pragma: no cover - programming error
+
+
+def _check_real(rule: str, value: Any, key: str) -> float:
+    """A number of the rule "positive", "real" or "temperature" (see MAX_MAGNITUDE)."""
+    if not _is_number(value):
+        raise ConfigError(f"{key} must be a number, got {type(value).__name__}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{key} must be finite, got {value}")
+    if abs(value) > MAX_MAGNITUDE:  # int or float: compared exactly, no overflow
+        raise ConfigError(f"{key} must be at most {MAX_MAGNITUDE:g} in magnitude, "
+                          f"got {short_repr(value)}")
+    x = float(value)
+    if rule == "positive" and x <= 0.0:
+        raise ConfigError(f"{key} must be > 0, got {x}")
+    if rule == "positive" and x < MIN_POSITIVE:
+        raise ConfigError(f"{key} must be at least {MIN_POSITIVE:g}, got {x:g}")
+    if rule == "temperature" and x <= ABSOLUTE_ZERO_C:
+        raise ConfigError(f"{key} must be above absolute zero ({ABSOLUTE_ZERO_C:g} C), got {x:g}")
+    return x
 
 
 def _build(cls: type, table: Any, prefix: str) -> Any:
@@ -319,13 +357,18 @@ def load_toml(path: str | Path, what: str = "file") -> dict[str, Any]:
     """Read a TOML file, turning every failure into a one-line :class:`ConfigError`."""
     p = Path(path)
     try:
-        raw = p.read_bytes()
+        with p.open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise ConfigError(f"{what} {p}: no such file") from None
     except IsADirectoryError:
         raise ConfigError(f"{what} {p}: is a directory") from None
     except OSError as exc:
         raise ConfigError(f"{what} {p}: cannot read ({exc.strerror})") from None
+    except ValueError:  # a NUL character in the path
+        raise ConfigError(f"{what} {str(path)!r}: not a valid path") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigError(f"{what} {p}: larger than {MAX_FILE_BYTES} bytes")
     return parse_toml(raw, f"{what} {p.name}")
 
 
@@ -337,9 +380,11 @@ def parse_toml(raw: bytes, source: str) -> dict[str, Any]:
         raise ConfigError(f"{source}: not UTF-8 text") from None
     try:
         return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: an int of > 4300 digits
         first = str(exc).splitlines()[0] if str(exc) else "syntax error"
-        raise ConfigError(f"{source}: invalid TOML ({first})") from None
+        raise ConfigError(f"{source}: invalid TOML ({first[:200]})") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: invalid TOML (arrays or tables nested too deep)") from None
 
 
 def load_robot(path: str | Path | None = None) -> Robot:

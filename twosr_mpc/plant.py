@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .allocation import WheelAllocator
-from .errors import InputError, require_number
+from .errors import InputError, require_count, require_number
 from .kinematics import get_kinematics
 from .modes import RIGID, curvature_limit
 from .params import Robot
@@ -35,7 +35,7 @@ from .planners.base import Command, Measurement
 from .thermal import FibreThermal, transition_times
 from .wheels import wheel_functions
 
-__all__ = ["IdealPlant", "Plant", "PlantOptions", "FAULTS"]
+__all__ = ["IdealPlant", "Plant", "PlantOptions", "FAULTS", "MAX_SLIP_SIGMA"]
 
 #: Faults that can be injected into :class:`Plant`.
 FAULTS = ("thermistor_open", "thermistor_stuck", "heater_open", "wheel_stall")
@@ -43,6 +43,10 @@ FAULTS = ("thermistor_open", "thermistor_stuck", "heater_open", "wheel_stall")
 #: A reading this close below the melting point counts as the melting plateau, where a heating
 #: segment's temperature stays flat while the alloy melts (so no heater fault is declared).
 _PLATEAU_BAND_C = 1.5
+
+#: Largest relative wheel-slip noise (standard deviation): at 1 a wheel already runs backwards on
+#: 16 % of the steps; beyond it the "slip" is no longer a perturbation of the commanded motion.
+MAX_SLIP_SIGMA = 1.0
 
 _SOFT_COLUMNS = [0, 1]
 _RIGID_COLUMNS = [2, 3, 4]
@@ -152,9 +156,9 @@ class PlantOptions:
         Control period (s).
     slip_sigma : float
         Wheel slip: each wheel's effective speed is ``omega (1 + slip_sigma n)``, n ~ N(0, 1)
-        drawn each step from a generator seeded with ``seed``.
+        drawn each step from a generator seeded with ``seed``; from 0 to :data:`MAX_SLIP_SIGMA`.
     seed : int
-        Seed of the slip noise.
+        Seed of the slip noise, an integer >= 0.
     transition_timeout_factor : float
         A transition may take this many times its nominal duration (from the thermal model)
         before the task stops with ``"transition_timeout"``.
@@ -176,7 +180,8 @@ class PlantOptions:
 
     def __post_init__(self) -> None:
         _check_dt(self.dt_s)
-        require_number(self.slip_sigma, "slip_sigma", strict=False)
+        require_number(self.slip_sigma, "slip_sigma", strict=False, maximum=MAX_SLIP_SIGMA)
+        require_count(self.seed, "seed")
         for name in ("transition_timeout_factor", "heater_check_s", "heater_min_rise_c"):
             require_number(getattr(self, name), name)
 

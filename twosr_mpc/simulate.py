@@ -26,9 +26,13 @@ from .planners.base import Command, Controller, Measurement
 from .plant import IdealPlant, Plant, PlantOptions
 from .tasks import Task, TaskError, task_error
 
-__all__ = ["PlantLike", "RunResult", "run", "solve", "PLANTS"]
+__all__ = ["PlantLike", "RunResult", "run", "solve", "PLANTS", "MAX_TIME_S"]
 
 PLANTS = ("thermal", "ideal")
+
+#: Longest simulated time of one task (s): a day, 4.3 million control periods of the default
+#: plant, where the shipped tasks take minutes; beyond it a time limit is a typo.
+MAX_TIME_S = 86400.0
 
 
 class PlantLike(Protocol):
@@ -149,8 +153,9 @@ def run(controller: Controller, task: Task, plant: PlantLike,
     Statuses: ``"reached"`` (success), ``"max_time"``, a fault the plant detected
     (``"thermistor_fault"``, ``"heater_fault"``, ``"transition_timeout"``) or the controller's own
     (``"stalled"``, ``"iteration_cap"``, ...). The trajectory up to the end is always kept.
+    ``max_time_s`` must be > 0 and at most :data:`MAX_TIME_S`.
     """
-    require_number(max_time_s, "max_time")
+    require_number(max_time_s, "max_time", maximum=MAX_TIME_S)
     robot = plant.robot
     tol = task.tol(robot)
     target = task.target_q

@@ -26,7 +26,7 @@ import numpy as np
 
 from .errors import ConfigError, InputError
 from .modes import as_q
-from .params import Robot, Tolerances, load_toml, parse_toml
+from .params import MAX_MAGNITUDE, Robot, Tolerances, load_toml, parse_toml
 
 __all__ = [
     "Task",
@@ -38,10 +38,32 @@ __all__ = [
     "find_case",
     "task_error",
     "wrap_angle",
+    "task_configuration",
     "DEFAULT_SUITE_FILES",
+    "MAX_POSITION_M",
+    "MAX_HEADING_RAD",
 ]
 
 DEFAULT_SUITE_FILES = ("paper_tasks.toml", "random_tasks.toml", "scenarios.toml")
+
+#: Largest |x|, |y| of a task's configuration (m): the paper's workspace is 0.3 m across; far
+#: beyond this the planners' weighted error (1 / position tolerance) overflows.
+MAX_POSITION_M = 1.0e3
+#: Largest |phi| of a task's configuration (rad); headings are compared modulo 2 pi, and beyond
+#: this a heading has lost the precision that its tolerance needs.
+MAX_HEADING_RAD = 1.0e3
+
+
+def task_configuration(q: object, robot: Robot, what: str = "q") -> np.ndarray:
+    """Validate a start or target configuration: 5 finite numbers, curvatures within 2 pi / l,
+    |x|, |y| <= :data:`MAX_POSITION_M` and |phi| <= :data:`MAX_HEADING_RAD`."""
+    arr = as_q(q, robot.geometry, what)
+    for i, name, limit, unit in ((0, "x", MAX_POSITION_M, "m"), (1, "y", MAX_POSITION_M, "m"),
+                                 (2, "phi", MAX_HEADING_RAD, "rad")):
+        if abs(arr[i]) > limit:
+            raise InputError(f"{what}: {name} = {arr[i]:g} {unit} is beyond its limit "
+                             f"|{name}| <= {limit:g} {unit}")
+    return arr
 
 
 def wrap_angle(a: float | np.ndarray) -> Any:
@@ -96,9 +118,9 @@ class Task:
         cls, name: str, start: object, target: object, robot: Robot,
         tolerances: Tolerances | None = None,
     ) -> Task:
-        """Validate start and target (5 finite numbers, curvatures within 2 pi / l)."""
-        s = as_q(start, robot.geometry, "start")
-        t = as_q(target, robot.geometry, "target")
+        """Validate start and target (see :func:`task_configuration`)."""
+        s = task_configuration(start, robot, "start")
+        t = task_configuration(target, robot, "target")
         return cls(name, tuple(float(x) for x in s), tuple(float(x) for x in t), tolerances)
 
     def tol(self, robot: Robot) -> Tolerances:
@@ -161,9 +183,11 @@ def _task_from_table(item: Any, index: int, robot: Robot, source: str) -> Task:
             raise ConfigError(f"{where}: unknown tolerance {bad[0]!r}")
         values = dataclasses.asdict(robot.tolerances)
         for key, value in table.items():
+            # nan and inf fail the comparison; ints are compared exactly (no overflow)
             if (not isinstance(value, (int, float)) or isinstance(value, bool)
-                    or not math.isfinite(value) or value <= 0):
-                raise ConfigError(f"{where}: tolerance {key!r} must be a number > 0")
+                    or not 0 < value <= MAX_MAGNITUDE):
+                raise ConfigError(f"{where}: tolerance {key!r} must be a number > 0 and "
+                                  f"<= {MAX_MAGNITUDE:g}")
             values[key] = float(value)
         tol = Tolerances(**values)
     try:

@@ -750,13 +750,39 @@ def _loops(robot: Robot, metal_c: float) -> tuple[Any, Any, dict[str, float]]:
     return inner_open, outer_open, op
 
 
+#: A step response has risen when it reaches this fraction of its final value, and settled
+#: when it stays within SETTLING_BAND of it (python-control's step_info definitions).
+_RISE_FRACTION = 0.9
+_SETTLING_BAND = 0.02
+
+
+def _rises_and_settles(y: np.ndarray, final: float) -> bool:
+    """Whether a step response y (towards ``final``) rises past 90 % and ends within 2 % of its
+    final value inside the simulated horizon, as python-control's step_info needs."""
+    if not (np.all(np.isfinite(y)) and math.isfinite(final) and final != 0.0):
+        return False
+    rel = y / final
+    return bool(np.any(rel >= _RISE_FRACTION) and abs(rel[-1] - 1.0) <= _SETTLING_BAND)
+
+
+def _overshoot_pct(y: np.ndarray, final: float) -> float:
+    if not (np.all(np.isfinite(y)) and math.isfinite(final) and final != 0.0):
+        return math.inf
+    return float(max(0.0, (np.max(y / final) - 1.0) * 100.0))
+
+
 def _loop_summary(open_loop: Any, horizon_s: float) -> dict[str, float]:
     gm, pm, _sm, w_pc, w_gc, _wms = control.stability_margins(open_loop)
     closed = control.feedback(open_loop, 1)
     t = np.linspace(0.0, horizon_s, 4001)
     resp = control.step_response(closed, t)
     y = np.squeeze(resp.outputs)
-    info = control.step_info(y, t, final_output=float(np.real(control.dcgain(closed))))
+    final = float(np.real(control.dcgain(closed)))
+    if _rises_and_settles(y, final):
+        info = control.step_info(y, t, final_output=final)
+    else:  # too slow for the horizon (or unstable): the times are longer than it
+        info = {"RiseTime": math.inf, "SettlingTime": math.inf,
+                "Overshoot": _overshoot_pct(y, final)}
     gm_db = math.inf if not math.isfinite(gm) or gm <= 0 else 20.0 * math.log10(gm)
     return {
         "gain_margin_db": float(gm_db),
@@ -801,8 +827,9 @@ def loop_margins(robot: Robot, operating_c: float | None = None) -> dict[str, An
         ``"inner"`` and ``"outer"``, each with ``gain_margin_db`` (``inf`` when the phase never
         reaches -180°), ``phase_margin_deg``, ``gain_crossover_rad_s``, ``phase_crossover_rad_s``,
         and the closed loop's unit-step ``rise_time_s`` (10-90 %), ``settling_time_s`` (2 %),
-        ``overshoot_pct``; ``"operating_point"`` with the steady temperatures, current, voltage
-        and power.
+        ``overshoot_pct`` (the two times ``inf`` when the response has not risen and settled
+        within the simulated horizon: 20 driver time constants inner, 4 melt times outer);
+        ``"operating_point"`` with the steady temperatures, current, voltage and power.
 
     Raises
     ------
