@@ -54,6 +54,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 import osqp
@@ -106,6 +107,18 @@ ZERO_ENTRY_ATOL = 1e-9
 REGULARISATION = 1e-9
 
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
+
+
+class _OsqpInfo(Protocol):
+    status_val: int
+
+
+class _OsqpResult(Protocol):
+    """What :meth:`WheelAllocator._accept` reads of OSQP's (untyped) result."""
+
+    info: _OsqpInfo
+    x: Any
+    y: Any
 _INF = math.inf
 
 
@@ -570,7 +583,7 @@ class WheelAllocator:
 
     def _accept(
         self,
-        res: object,
+        res: _OsqpResult,
         V: np.ndarray,
         usable: np.ndarray,
         lo: list[float],
@@ -582,9 +595,9 @@ class WheelAllocator:
         and the wheel bounds met, both within :data:`CONSTRAINT_TOL_RAD_S`.
         """
         try:
-            status = int(res.info.status_val)  # type: ignore[union-attr]
-            z = np.array(res.x, dtype=float)  # type: ignore[union-attr]
-            y = np.array(res.y, dtype=float)  # type: ignore[union-attr]
+            status = int(res.info.status_val)
+            z = np.array(res.x, dtype=np.float64)
+            y = np.array(res.y, dtype=np.float64)
         except (AttributeError, TypeError, ValueError):
             return None
         if status != _SOLVED or z.shape != (N_INPUTS,):

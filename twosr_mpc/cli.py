@@ -14,6 +14,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -45,7 +46,7 @@ MAX_BENCH_RUNS = 1_000_000
 class _Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line and exit code 2."""
 
-    def error(self, message: str) -> None:  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
@@ -209,12 +210,13 @@ def parse_fault(text: str) -> FaultSpec:
 
 
 #: Names of the phases of ``mode_sequence`` (1: the segment is not rigid: soft or on its way).
-_PHASE_NAMES = {(0, 0): "rigid", (0, 1): "VSS2 unlocked", (1, 0): "VSS1 unlocked",
-                (1, 1): "both unlocked"}
+_PHASE_NAMES: dict[tuple[int, ...], str] = {
+    (0, 0): "rigid", (0, 1): "VSS2 unlocked", (1, 0): "VSS1 unlocked", (1, 1): "both unlocked",
+}
 
 
 def _summary(res: RunResult) -> str:
-    modes = " -> ".join(_PHASE_NAMES[tuple(m)] for m in res.mode_sequence)  # type: ignore[index]
+    modes = " -> ".join(_PHASE_NAMES[tuple(m)] for m in res.mode_sequence)
     e = res.final_error
     head = (f"{res.task.name}: reached in {res.task_time_s:.2f} s" if res.success
             else f"{res.task.name}: NOT reached ({res.status}) after {res.t[-1]:.2f} s")

@@ -301,7 +301,7 @@ def jacobian(q: object, sigma: object, robot: Robot, model: str = "exact") -> np
     model : {"exact", "paper"}
     """
     kin = get_kinematics(robot, _check_model(model))
-    return kin.jacobian(as_q(q), as_sigma(sigma))  # type: ignore[arg-type]
+    return kin.jacobian(as_q(q), as_sigma(sigma))
 
 
 def jacobian_batch(qs: object, sigma: object, robot: Robot, model: str = "exact") -> np.ndarray:
@@ -375,7 +375,7 @@ def integrate(
     :data:`MAX_INTEGRATION_STEPS` steps (``duration_s / dt_s``).
     """
     q = as_q(q0, robot.geometry, "q0")
-    sig = as_sigma(sigma)  # type: ignore[arg-type]
+    sig = as_sigma(sigma)
     va = as_v(v)
     duration_s = require_number(duration_s, "duration", strict=False)
     dt_s = require_number(dt_s, "dt")
@@ -384,7 +384,8 @@ def integrate(
                          f"{MAX_INTEGRATION_STEPS} an integration may take")
     kin = get_kinematics(robot, _check_model(model))
     limit = curvature_limit(sig, robot.geometry)
-    active = _active_levers(sig, va) if kin.levers is not None else []
+    levers = kin.levers
+    active = _active_levers(sig, va) if levers is not None else []
     thr = robot.kinematics.singular_lever_m2
     ts, qs = [0.0], [q.copy()]
     t, status = 0.0, "completed"
@@ -393,8 +394,8 @@ def integrate(
         # e.g. a Case-3 bend from beyond pi / l: the mode cannot start here
         return Trajectory(np.asarray(ts), np.asarray(qs), "curvature_limit")
     while t < duration_s - 1e-12:
-        if active:
-            lev = kin.levers(q).full().ravel()  # type: ignore[union-attr]
+        if active and levers is not None:
+            lev = levers(q).full().ravel()
             if np.min(np.abs(lev[active])) < thr:
                 status = "singular"
                 break

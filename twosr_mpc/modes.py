@@ -6,8 +6,6 @@ rigid ``(0, 0)``, VSS2 soft ``(0, 1)``, VSS1 soft ``(1, 0)`` and both soft ``(1,
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 
 from .errors import InputError
@@ -29,12 +27,14 @@ Sigma = tuple[int, int]
 RIGID: Sigma = (0, 0)
 MODES: tuple[Sigma, ...] = ((0, 0), (0, 1), (1, 0), (1, 1))
 
-_NAMES = {(0, 0): "rigid", (0, 1): "VSS2 soft", (1, 0): "VSS1 soft", (1, 1): "both soft"}
+_NAMES: dict[tuple[int, ...], str] = {
+    (0, 0): "rigid", (0, 1): "VSS2 soft", (1, 0): "VSS1 soft", (1, 1): "both soft",
+}
 
 
 def mode_name(sigma: Sigma) -> str:
     """A short human name of a stiffness mode."""
-    return _NAMES[tuple(sigma)]  # type: ignore[index]
+    return _NAMES[tuple(sigma)]
 
 
 def _vector(value: object, n: int, what: str) -> np.ndarray:
@@ -76,10 +76,10 @@ def as_v(v: object, what: str = "v") -> np.ndarray:
 _MODE_SET = frozenset(MODES)
 
 
-def as_sigma(sigma: Sequence[float] | np.ndarray, what: str = "sigma") -> Sigma:
+def as_sigma(sigma: object, what: str = "sigma") -> Sigma:
     """Validate a stiffness pair: two values, each 0 (rigid) or 1 (soft)."""
     if type(sigma) is tuple and sigma in _MODE_SET:  # fast path for the common case
-        return sigma  # type: ignore[return-value]
+        return sigma
     arr = _vector(sigma, 2, what)
     if not np.all((arr == 0.0) | (arr == 1.0)):
         raise InputError(f"{what} must be two values of 0 (rigid) or 1 (soft), got {arr.tolist()}")

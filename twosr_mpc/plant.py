@@ -96,8 +96,9 @@ class IdealPlant:
         return {}
 
     def measure(self) -> Measurement:
-        names = tuple("soft" if s else "rigid" for s in self.sigma)
-        return Measurement(self.t_s, self.q.copy(), names)  # type: ignore[arg-type]
+        s1, s2 = self.sigma
+        names = ("soft" if s1 else "rigid", "soft" if s2 else "rigid")
+        return Measurement(self.t_s, self.q.copy(), names)
 
     def make_step(self, u: Command) -> Measurement:
         self.sigma = (int(u.sigma[0]), int(u.sigma[1]))
@@ -264,7 +265,7 @@ class Plant:
         }
 
     def measure(self) -> Measurement:
-        return Measurement(self.t_s, self.q.copy(), tuple(self.thermal.stiffness),  # type: ignore[arg-type]
+        return Measurement(self.t_s, self.q.copy(), self.thermal.stiffness,
                            np.array(self.thermal.measured_c, dtype=float), self.fault)
 
     def _inject_due_faults(self) -> None:
@@ -276,7 +277,7 @@ class Plant:
                 self.thermal.inject(f.index, f.kind)
 
     def _move(self, u: Command) -> None:
-        mode, cols = motion_mode(tuple(self.thermal.stiffness))  # type: ignore[arg-type]
+        mode, cols = motion_mode(self.thermal.stiffness)
         v_cmd = np.zeros(5)
         cmd = np.asarray(u.v, dtype=float)
         if np.all(np.isfinite(cmd)):

@@ -145,7 +145,7 @@ def draw_robot(
 
     outline = {k: np.asarray(v) * scale for k, v in robot_outline(qa, robot).items()}
     artists: list[Artist] = []
-    common = {"alpha": alpha, "label": "_nolegend_"}
+    common: dict[str, Any] = {"alpha": alpha, "label": "_nolegend_"}
 
     # LU blocks (filled squares) first, so the links and wheels lie on top of them.
     for j in (1, 2):
@@ -446,7 +446,8 @@ def _draw_histories(axes: list[Axes], data: dict[str, Any], robot: Robot) -> Non
         ax.tick_params(labelbottom=False)
     axes[-1].set_xlabel("t (s)")
     present = sorted({m for _, _, m in phases if m in MODE_COLORS})
-    handles = [Patch(color=MODE_COLORS[m], alpha=0.55, label=mode_name(m)) for m in present]
+    handles: list[Artist] = [Patch(color=MODE_COLORS[m], alpha=0.55, label=mode_name(m))
+                             for m in present]
     handles.append(Line2D([], [], color="#555555", linestyle="--", linewidth=1.0,
                           label="target"))
     axes[0].legend(handles=handles, loc="lower left", bbox_to_anchor=(0.0, 1.02),

@@ -37,8 +37,11 @@ def jsonable(obj: Any) -> Any:
     return obj
 
 
-def write_atomic(path: str | Path, writer: Callable[[IO[Any]], None], binary: bool = False) -> None:
+def write_atomic(path: str | os.PathLike[str], writer: Callable[[IO[Any]], object],
+                 binary: bool = False) -> None:
     """Call ``writer(file)`` on a temporary file beside ``path``, then rename it onto ``path``.
+
+    What ``writer`` returns is ignored (so ``lambda fh: fh.write(text)`` will do).
 
     Raises
     ------
@@ -67,7 +70,7 @@ def write_atomic(path: str | Path, writer: Callable[[IO[Any]], None], binary: bo
         raise
 
 
-def write_json(path: str | Path, data: Any) -> None:
+def write_json(path: str | os.PathLike[str], data: Any) -> None:
     """Write ``data`` as strict JSON, atomically."""
     clean = jsonable(data)
     write_atomic(path, lambda fh: json.dump(clean, fh, indent=1, allow_nan=False))

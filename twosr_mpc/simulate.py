@@ -44,7 +44,9 @@ class PlantLike(Protocol):
     last_v: np.ndarray
     last_omega: np.ndarray
     saturated: bool
-    heater_energy_j: float
+
+    @property
+    def heater_energy_j(self) -> float: ...
 
     def reset(self, q0: np.ndarray) -> Measurement: ...
 

@@ -62,5 +62,5 @@ def configuration_matrix(q: object, sigma: object, robot: Robot) -> np.ndarray:
         ``omega = V @ v`` with ``v = [v1, v2, u0, v0, r0]``, wheel speeds in rad/s.
     """
     qa = as_q(q)
-    s = as_sigma(sigma)  # type: ignore[arg-type]
+    s = as_sigma(sigma)
     return np.asarray(wheel_functions(robot)(qa, s))
