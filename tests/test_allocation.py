@@ -93,7 +93,7 @@ def _check_limits(robot, alloc, V, sigma, omega_prev, dt=DT_S, rate_tol=RATE_TOL
     assert np.all(alloc.v[~_usable(sigma)] == 0.0)
 
 
-@pytest.fixture()
+@pytest.fixture
 def alloc(robot):
     return WheelAllocator(robot)
 
@@ -369,7 +369,7 @@ def test_uniform_scaling_rule(robot):
 def test_allocation_is_immutable(robot, alloc):
     a = alloc.allocate(_V(robot, RIGID), np.zeros(5), np.zeros(4), DT_S)
     assert isinstance(a, Allocation)
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(dataclasses.FrozenInstanceError, match="cannot assign"):
         a.status = "x"  # type: ignore[misc]
     with pytest.raises(ValueError, match="read-only"):
         a.omega[0] = 1.0

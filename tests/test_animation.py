@@ -203,7 +203,7 @@ def test_failure_while_rendering_keeps_the_old_file(tmp_path, monkeypatch, robot
 
 
 def test_missing_directory_is_an_oserror(tmp_path, robot):
-    with pytest.raises(OSError):
+    with pytest.raises(OSError, match="nowhere"):
         animate(synthetic_result(n=11), robot, tmp_path / "nowhere" / "run.gif")
     assert list(tmp_path.iterdir()) == []
 

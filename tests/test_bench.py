@@ -167,7 +167,7 @@ def test_bench_unknown_planner_exits_2(cli, tmp_path, suite_file):
     assert "unknown planner 'oracle'" in err and len(err.strip().splitlines()) == 1
 
 
-@pytest.mark.parametrize("extra, message", [
+@pytest.mark.parametrize(("extra", "message"), [
     (("--seeds", "0"), "--seeds must be >= 1"),
     (("-j", "0"), "-j must be >= 1"),
     (("--slip", "nan"), "--slip must be"),

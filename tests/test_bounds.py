@@ -223,9 +223,9 @@ def test_no_heating_history_beats_the_thermal_bound(robot, soft_s):
 
 def test_bad_input(robot):
     task = PAPER.get("paper-1")
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match="unknown model 'spiral'"):
         bounds.task_time_lower_bound(task, robot, model="spiral")
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match="soft_s must be a finite number >= 0"):
         bounds.reshape_time_lower_bound(robot, -1.0)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match="segment must be 0 or 1"):
         bounds.curvature_rate_limit(robot, 2)

@@ -324,24 +324,24 @@ def test_each_nlp_is_built_once(robot):
     ((0, 1), RIGID), ((2,), (1, 0)), ((), (0, 1)), ((5,), RIGID), (("a",), RIGID),
 ])
 def test_bad_columns_are_refused(robot, columns, sigma):
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match="columns"):
         MotionPlanner(robot, options=OPTIONS).plan(START, START, columns, sigma)
 
 
 def test_bad_inputs_and_options_are_refused(robot):
     planner = MotionPlanner(robot, options=OPTIONS)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match="q must be finite"):
         planner.plan([0, 0, np.nan, 0, 0], START, (2, 3, 4), RIGID)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match="q_goal must be 5 numbers"):
         planner.plan(START, START[:4], (2, 3, 4), RIGID)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match="sigma must be two values"):
         planner.plan(START, START, (2, 3, 4), (0, 2))
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match="unknown model 'spiral'"):
         MotionPlanner(robot, "spiral")
     for bad in ({"horizon": 0}, {"step_s": 0.0}, {"speed_margin": 1.5}, {"input_weight": -1.0},
                 {"hessian": "bfgs"}, {"shift_s": np.inf}, {"max_iter": 2.5},
                 {"ipopt_options": 3}):
-        with pytest.raises(InputError):
+        with pytest.raises(InputError, match=f"motion option {next(iter(bad))}"):
             MotionOptions(**bad)
 
 
@@ -356,5 +356,5 @@ def test_extra_ipopt_options_reach_the_solver(robot):
 def test_plan_arrays_are_read_only(robot):
     plan = MotionPlanner(robot, options=OPTIONS).plan(START, START + [0.01, 0, 0, 0, 0],
                                                       (2, 3, 4), RIGID)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         plan.v[0] = 1.0

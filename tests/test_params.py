@@ -32,7 +32,7 @@ def test_default_robot_is_the_prototype(robot):
 
 
 def test_robot_is_frozen_and_hashable(robot):
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(dataclasses.FrozenInstanceError, match="cannot assign"):
         robot.geometry.segment_length_m = 1.0  # type: ignore[misc]
     assert hash(robot) == hash(load_robot())
 

@@ -499,7 +499,7 @@ class _Frames:
         self.path.set_data(run.q[: k + 1, 0] * _MM, run.q[: k + 1, 1] * _MM)
         self.clock.set_text(f"t = {t_s:6.1f} s  ×{self.speed:.3g}")
         self.extra_artists = list(overlay(self.ax, t_s, run.q[k].copy()) or ()) if overlay else []
-        if self.bars is not None:
+        if self.bars is not None and run.temperature_c is not None:
             bars, labels, ax = self.bars
             temps = run.temperature_c[k]
             melt = run.melt_fraction[k] if run.melt_fraction is not None else None
@@ -587,7 +587,9 @@ def animate(
     indices = np.clip(np.searchsorted(run.t, times, side="right") - 1, 0, run.t.size - 1)
     indices[-1] = run.t.size - 1
     frames = _Frames(run, robot, (width, height), indices, speed_used, title)
-    writer = PillowWriter(fps=fps) if FORMATS[suffix] == "pillow" else FFMpegWriter(fps=fps)
+    # the writers take a float rate (their stubs say int): a GIF's delay is 1000 / fps ms
+    writer = (PillowWriter(fps=fps) if FORMATS[suffix] == "pillow"  # type: ignore[arg-type]
+              else FFMpegWriter(fps=fps))  # type: ignore[arg-type]
     directory = path.parent if str(path.parent) else Path(".")
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{suffix}",
                                     dir=directory)

@@ -23,8 +23,10 @@ import numpy as np
 from .errors import InputError, require_number
 from .params import Robot
 from .planners.base import Command, Controller, Measurement
-from .plant import IdealPlant, Plant, PlantOptions
-from .tasks import Task, TaskError, task_error
+from .plant import IdealPlant, Plant, PlantOptions, motion_mode
+from .tasks import Task, TaskError, task_error, wrap_angle
+from .watchdog import ProgressWatchdog, WatchdogOptions
+from .wheels import wheel_functions
 
 __all__ = ["PlantLike", "RunResult", "run", "solve", "PLANTS", "MAX_TIME_S"]
 
@@ -148,16 +150,36 @@ class RunResult:
         }
 
 
+def _commanded_peak(robot: Robot, y: Measurement, v: np.ndarray) -> float:
+    """The fastest wheel speed (rad/s) the command asks for in the measured stiffness state."""
+    mode, columns = motion_mode(y.stiffness)
+    if not columns:
+        return 0.0
+    allowed = np.zeros(5)
+    allowed[columns] = np.asarray(v, dtype=float)[columns]
+    omega = np.asarray(wheel_functions(robot)(y.q, mode)) @ allowed
+    return float(np.max(np.abs(omega))) if np.all(np.isfinite(omega)) else 0.0
+
+
+def _weighted_error(robot: Robot, q: np.ndarray, target: np.ndarray) -> float:
+    e = np.asarray(target, dtype=float) - np.asarray(q, dtype=float)
+    e[2] = wrap_angle(e[2])
+    return float(np.linalg.norm(np.asarray(robot.weights) * e))
+
+
 def run(controller: Controller, task: Task, plant: PlantLike,
-        max_time_s: float = 3600.0) -> RunResult:
+        max_time_s: float = 3600.0, watchdog: WatchdogOptions | None = None) -> RunResult:
     """Run one task in closed loop until it succeeds, fails or time runs out.
 
     Statuses: ``"reached"`` (success), ``"max_time"``, a fault the plant detected
-    (``"thermistor_fault"``, ``"heater_fault"``, ``"transition_timeout"``) or the controller's own
-    (``"stalled"``, ``"iteration_cap"``, ...). The trajectory up to the end is always kept.
-    ``max_time_s`` must be > 0 and at most :data:`MAX_TIME_S`.
+    (``"thermistor_fault"``, ``"heater_fault"``, ``"transition_timeout"``), ``"stalled"`` (the
+    progress watchdog of :mod:`twosr_mpc.watchdog`: the wheels were told to turn for
+    ``watchdog.window_s`` seconds and the measured error did not drop; or the controller says
+    so) or the controller's own (``"iteration_cap"``, ...). The trajectory up to the end is
+    always kept. ``max_time_s`` must be > 0 and at most :data:`MAX_TIME_S`.
     """
     require_number(max_time_s, "max_time", maximum=MAX_TIME_S)
+    dog = ProgressWatchdog(watchdog)
     robot = plant.robot
     tol = task.tol(robot)
     target = task.target_q
@@ -190,7 +212,10 @@ def run(controller: Controller, task: Task, plant: PlantLike,
         if u.status is not None:
             status = u.status
             break
+        moving = _commanded_peak(robot, y, u.v) > (
+            dog.options.moving_fraction * robot.motors.max_wheel_speed_rad_s)
         y = plant.make_step(u)
+        stalled = dog.update(plant.dt_s, _weighted_error(robot, y.q, target), moving)
         saturated += int(plant.saturated)
         vs.append(plant.last_v)
         omegas.append(plant.last_omega)
@@ -199,6 +224,9 @@ def run(controller: Controller, task: Task, plant: PlantLike,
         stiff.append(y.stiffness)
         for k, v in plant.telemetry().items():
             tele[k].append(v)
+        if stalled:
+            status = "stalled"
+            break
     vs.append(np.zeros(5))
     omegas.append(np.zeros(4))
     success = status == "reached"

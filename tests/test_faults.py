@@ -1,0 +1,143 @@
+"""Injected faults in closed loop, with the MPC (the greedy planner's are in test_plant.py):
+each ends in a named status or a recovery, never a hang, a traceback or a NaN, and the
+trajectory so far is kept — in the result and in the CLI's JSON."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from twosr_mpc.planners import MPCPlanner
+from twosr_mpc.plant import FaultSpec, Plant, PlantOptions
+from twosr_mpc.simulate import run, solve
+from twosr_mpc.tasks import Task
+from twosr_mpc.watchdog import ProgressWatchdog, WatchdogOptions
+
+#: Simulated-time caps of the runs (s): a bend needs ~190 s, a drive ~1 s.
+BEND_MAX_S = 600.0
+DRIVE_MAX_S = 30.0
+#: Heavy wheel slip (relative speed noise), five times what the robustness tests use.
+HEAVY_SLIP = 0.5
+
+
+@pytest.fixture(scope="module")
+def bend(robot) -> Task:
+    return Task.from_arrays("bend", [0.25, 0.25, 0.0, 0.0, 0.0], [0.25, 0.25, 0.0, 15.0, 0.0],
+                            robot)
+
+
+@pytest.fixture(scope="module")
+def drive(robot) -> Task:
+    return Task.from_arrays("drive", [0.25, 0.25, 0.0, 0.0, 0.0], [0.30, 0.27, 0.3, 0.0, 0.0],
+                            robot)
+
+
+def _kept(res) -> None:  # noqa: ANN001
+    assert len(res.t) > 1 and len(res.q) == len(res.t)
+    for arr in (res.q, res.v, res.wheel_speed_rad_s):
+        assert np.all(np.isfinite(arr))
+
+
+@pytest.mark.parametrize(("fault", "status"), [
+    (FaultSpec("heater_open", 0), "heater_fault"),
+    (FaultSpec("thermistor_open", 0, 5.0), "thermistor_fault"),
+    (FaultSpec("thermistor_stuck", 0, 0.0), "heater_fault"),
+])
+def test_thermal_faults_end_with_a_named_status(robot, bend, fault, status):
+    res = solve(bend, robot, "mpc", max_time_s=BEND_MAX_S,
+                plant_options=PlantOptions(faults=(fault,)))
+    assert res.status == status and not res.success
+    assert res.t[-1] < BEND_MAX_S
+    _kept(res)
+
+
+def test_thermistor_stuck_once_molten_is_survived(robot, bend):
+    """Stuck at the molten reading after the bend: the MPC's own thermal estimate still times
+    the cooling, so the task completes (a recovery)."""
+    res = solve(bend, robot, "mpc", max_time_s=BEND_MAX_S,
+                plant_options=PlantOptions(faults=(FaultSpec("thermistor_stuck", 0, 150.0),)))
+    assert res.success, res.status
+
+
+def test_stalled_wheel_of_the_bending_lu_ends_stalled(robot, bend):
+    """LU1's wheel is stalled, so Case 1 cannot bend VSS1: the watchdog ends the run (the
+    planner's model does not know of the fault), long before the time cap."""
+    res = solve(bend, robot, "mpc", max_time_s=BEND_MAX_S,
+                plant_options=PlantOptions(faults=(FaultSpec("wheel_stall", 0),)))
+    assert res.status == "stalled"
+    assert res.t[-1] < 0.5 * BEND_MAX_S
+    _kept(res)
+
+
+def test_stalled_wheel_in_a_rigid_drive_is_recovered(robot, drive):
+    """Three wheels still span the rigid body's three velocities: the allocation drives on."""
+    res = solve(drive, robot, "mpc", max_time_s=DRIVE_MAX_S,
+                plant_options=PlantOptions(faults=(FaultSpec("wheel_stall", 1),)))
+    assert res.success, res.status
+    assert np.all(res.wheel_speed_rad_s[:-1, 1] == 0.0)
+
+
+@pytest.mark.parametrize("name", ["drive", "bend"])
+def test_heavy_slip_is_recovered(robot, name, request):
+    task = request.getfixturevalue(name)
+    res = solve(task, robot, "mpc", max_time_s=BEND_MAX_S,
+                plant_options=PlantOptions(slip_sigma=HEAVY_SLIP, seed=4))
+    assert res.success, res.status
+    assert res.final_error.within(robot.tolerances)
+
+
+def test_every_solver_returning_garbage_still_finishes(robot, bend):
+    """Schedule, drive and tracking NLPs all return NaN: the schedule falls back to greedy and
+    the motion to its proportional step; the task still completes."""
+    planner = MPCPlanner(robot)
+
+    class Garbage:
+        def solve(self, problem):  # noqa: ANN001, ANN201
+            return None
+
+    def nan_solver(solver, args):  # noqa: ANN001, ANN202
+        out = solver(**args)
+        out["x"] = out["x"] * np.nan
+        return out
+
+    planner.scheduler = Garbage()
+    planner.drive.solver_wrapper = nan_solver
+    planner.motion.solver_wrapper = nan_solver
+    res = run(planner, bend, Plant(robot), max_time_s=BEND_MAX_S)
+    assert res.success, res.status
+    assert set(res.planner_status) == {"greedy"}
+    _kept(res)
+
+
+def test_cli_json_keeps_the_trajectory_of_a_faulted_run(cli, tmp_path):
+    out = tmp_path / "fault.json"
+    code, _, _ = cli("solve", "--start", "0.25,0.25,0,0,0", "--target", "0.25,0.25,0,15,0",
+                     "--fault", "wheel_stall:0", "--max-time", "600", "--json", str(out))
+    assert code == 1
+    data = json.loads(out.read_text())
+    assert data["status"] == "stalled" and not data["success"]
+    assert len(data["trajectory"]["t"]) > 10
+
+
+def test_watchdog_ignores_waiting_and_needs_progress_while_moving():
+    dog = ProgressWatchdog(WatchdogOptions(window_s=1.0, min_drop=0.1))
+    for _ in range(1000):  # waiting (wheels still) never trips it
+        assert not dog.update(0.02, 5.0, moving=False)
+    assert not any(dog.update(0.02, 5.0 * (0.99 ** k), moving=True) for k in range(200))
+    dog.reset()
+    trips = [dog.update(0.02, 5.0, moving=True) for _ in range(60)]
+    assert trips.index(True) == 50  # one window (1 s) of no progress
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"window_s": 0.0}, "window_s"),
+    ({"min_drop": 1.0}, "min_drop must be in"),
+    ({"moving_fraction": -0.1}, "moving_fraction must be in"),
+])
+def test_watchdog_options_are_validated(kwargs, match):
+    from twosr_mpc import InputError
+
+    with pytest.raises(InputError, match=match):
+        WatchdogOptions(**kwargs)
