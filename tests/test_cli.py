@@ -184,3 +184,44 @@ def test_thermal_command(cli, tmp_path):
 def test_bad_plant_options_exit_2(cli, args, message):
     code, _, err = cli(*args)
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_solve_animate_and_animate_command_write_gifs(cli, tmp_path):
+    from PIL import Image
+
+    result, gif = tmp_path / "r.json", tmp_path / "r.gif"
+    code, out, _ = cli("solve", "--case", "paper-1", "--plant", "ideal", "--json", str(result),
+                       "--animate", str(gif))
+    assert code == 0 and "animation:" in out
+    with Image.open(gif) as im:
+        assert im.n_frames > 1 and im.size == (560, 420)
+    again = tmp_path / "again.gif"
+    code, out, _ = cli("animate", str(result), "--out", str(again), "--max-frames", "12",
+                       "--size", "320x240")
+    assert code == 0 and "12 frames" in out
+    with Image.open(again) as im:
+        assert im.n_frames == 12 and im.size == (320, 240)
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("--out", "x.png"), "must end in .gif or .mp4"),
+    (("--out", "x.gif", "--size", "big"), "--size must be WIDTHxHEIGHT"),
+    (("--out", "x.gif", "--fps", "0"), "fps must be a finite number > 0"),
+    (("--out", "x.gif", "--max-frames", "0"), "max_frames"),
+])
+def test_animate_bad_input_exits_2_and_writes_nothing(cli, tmp_path, monkeypatch, args,
+                                                       message):
+    monkeypatch.chdir(tmp_path)
+    result = tmp_path / "r.json"
+    result.write_text('{"task": {}}')
+    code, _, err = cli("animate", str(result), *args)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json"]
+
+
+def test_solve_animate_mp4_without_ffmpeg_fails_before_solving(cli, tmp_path, monkeypatch):
+    from matplotlib.animation import writers
+
+    monkeypatch.setattr(writers, "is_available", lambda name: False)
+    code, out, err = cli("solve", "--case", "paper-1", "--animate", str(tmp_path / "a.mp4"))
+    assert code == 2 and "ffmpeg not found" in err and out == ""

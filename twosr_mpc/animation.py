@@ -76,6 +76,7 @@ __all__ = [
     "AnimationInfo",
     "Overlay",
     "animate",
+    "check_output_path",
     "frame_times",
     "load_result",
     "FORMATS",
@@ -364,7 +365,9 @@ def _check_size(size_px: Any, suffix: str) -> tuple[int, int]:
     return width, height
 
 
-def _check_out_path(out_path: str | os.PathLike[str]) -> tuple[Path, str]:
+def check_output_path(out_path: str | os.PathLike[str]) -> tuple[Path, str]:
+    """The path and its (lower-case) format suffix, or an InputError if :func:`animate` could
+    not write it (unknown extension, MP4 without ffmpeg, a directory)."""
     path = Path(out_path)
     suffix = path.suffix.lower()
     if suffix not in FORMATS:
@@ -575,8 +578,9 @@ def animate(
     OSError
         If the file cannot be written (e.g. its directory does not exist); no file is left.
     """
-    path, suffix = _check_out_path(out_path)
+    path, suffix = check_output_path(out_path)
     width, height = _check_size(size_px, suffix)
+    _check_timing(fps, speed, max_frames)  # the options first, then the result
     run = _read(result)
     times, speed_used = frame_times(run.t[0], run.t[-1], fps=fps, speed=speed,
                                     max_frames=max_frames)

@@ -111,6 +111,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"simulated time limit in seconds (default 3600, at most {MAX_TIME_S:g})")
     p.add_argument("--json", metavar="FILE", help="write the full result as JSON")
     p.add_argument("--plot", metavar="FILE", help="write a PNG of the motion")
+    p.add_argument("--animate", metavar="FILE",
+                   help="write an animation of the run (.gif; .mp4 when ffmpeg is installed)")
+
+    a = sub.add_parser("animate", help="animate a result written by solve --json")
+    a.add_argument("result", metavar="RESULT.json", help="a result of twosr-mpc solve --json")
+    a.add_argument("--out", required=True, metavar="FILE",
+                   help="the animation: .gif, or .mp4 when ffmpeg is installed")
+    a.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
+    a.add_argument("--speed", type=float, default=1.0, metavar="X",
+                   help="simulated seconds per second of video (default 1; raised to keep to "
+                        "--max-frames)")
+    a.add_argument("--max-frames", type=int, default=150, metavar="N",
+                   help="at most this many frames (default 150)")
+    a.add_argument("--size", default="560x420", metavar="WxH",
+                   help="frame size in pixels (default 560x420)")
+    a.add_argument("--robot", metavar="FILE",
+                   help="robot TOML file the result was computed for (default: the prototype)")
 
     th = sub.add_parser("thermal", help="melt and solidify times and the heater loops' margins")
     th.add_argument("--start-c", type=float, default=22.0, metavar="C",
@@ -239,6 +256,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     require_count(args.seed, "--seed")
     _check_output(args.json, (".json",), "--json")
     _check_output(args.plot, (".png",), "--plot")
+    _check_animation(args.animate, "--animate")
     options = PlantOptions(slip_sigma=args.slip, seed=args.seed,
                            faults=tuple(parse_fault(f) for f in args.fault))
     robot = load_robot(args.robot)
@@ -255,7 +273,44 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         from .plotting import plot_result
 
         plot_result(res.to_dict(), robot, args.plot)
+    if args.animate:
+        from .animation import animate
+
+        info = animate(res, robot, args.animate)
+        print(f"  animation: {info.frames} frames, {info.width_px}x{info.height_px} px "
+              f"-> {args.animate}")
     return EXIT_REACHED if res.success else EXIT_NOT_REACHED
+
+
+def _check_animation(path: str | None, what: str) -> None:
+    """An animation's output path, checked before anything runs (extension, ffmpeg, dir)."""
+    if path is None:
+        return
+    from .animation import FORMATS, check_output_path
+
+    _check_output(path, tuple(FORMATS), what)
+    check_output_path(path)
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+        raise InputError(f"--size must be WIDTHxHEIGHT in pixels, e.g. 560x420, got {text!r}")
+    return int(parts[0]), int(parts[1])
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from .animation import animate, load_result
+
+    _check_animation(args.out, "--out")
+    size = _parse_size(args.size)
+    robot = load_robot(args.robot)
+    result = load_result(args.result)
+    info = animate(result, robot, args.out, fps=args.fps, speed=args.speed,
+                   max_frames=args.max_frames, size_px=size)
+    print(f"{args.out}: {info.frames} frames, {info.width_px}x{info.height_px} px, "
+          f"{info.video_s:.1f} s of video at {info.speed:.3g}x")
+    return EXIT_REACHED
 
 
 def _cmd_thermal(args: argparse.Namespace) -> int:
@@ -393,6 +448,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_thermal(args)
         if args.command == "bench":
             return _cmd_bench(args)
+        if args.command == "animate":
+            return _cmd_animate(args)
         return _cmd_simulate(args)
     except TwosrError as exc:
         print(f"twosr-mpc: error: {exc}", file=sys.stderr)
