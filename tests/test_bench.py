@@ -208,3 +208,16 @@ def test_dask_without_the_extra_is_a_clear_error(cli, tmp_path, monkeypatch):
     assert code == 2
     assert "--dask needs the optional extra: pip install 'twosr_mpc[dask]'" in err
     assert not (tmp_path / "o").exists()  # nothing written
+
+
+def test_progress_bar_on_stderr(capsys):
+    from twosr_mpc.bench import BAR_WIDTH, progress_bar, stderr_progress
+
+    assert progress_bar(0, 4) == "|" + "-" * BAR_WIDTH + "|   0%"
+    assert progress_bar(4, 4) == "|" + "#" * BAR_WIDTH + "| 100%"
+    assert progress_bar(1, 2).count("#") == BAR_WIDTH // 2
+    stderr_progress("[1/2] a greedy seed 0: reached 1.0 s")
+    stderr_progress("no count")
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("|" + "#" * (BAR_WIDTH // 2)) and err[0].endswith("reached 1.0 s")
+    assert err[1] == "no count"

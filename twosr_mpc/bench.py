@@ -26,6 +26,7 @@ import hashlib
 import io
 import json
 import math
+import re
 import statistics
 import sys
 import threading
@@ -44,7 +45,7 @@ from .results import jsonable, write_atomic
 from .tasks import Task
 
 __all__ = ["BenchRun", "COLUMNS", "run_one", "run_bench", "summarise", "read_rows",
-           "stderr_progress", "RUNS_JSONL", "RUNS_CSV", "SUMMARY_MD"]
+           "stderr_progress", "progress_bar", "RUNS_JSONL", "RUNS_CSV", "SUMMARY_MD"]
 
 RUNS_JSONL, RUNS_CSV, SUMMARY_MD = "runs.jsonl", "runs.csv", "summary.md"
 
@@ -167,8 +168,23 @@ def read_rows(path: str | Path) -> dict[str, dict]:
     return rows
 
 
+#: Width of the progress bar of :func:`stderr_progress`, in characters.
+BAR_WIDTH = 24
+_COUNT = re.compile(r"^\[(\d+)/(\d+)\]")
+
+
+def progress_bar(done: int, total: int, width: int = BAR_WIDTH) -> str:
+    """A text bar such as ``|#########---------------|  37%``."""
+    share = done / total if total > 0 else 1.0
+    filled = min(width, int(round(share * width)))
+    return f"|{'#' * filled}{'-' * (width - filled)}| {share:4.0%}"
+
+
 def stderr_progress(line: str) -> None:
-    """A progress callback: the line on stderr."""
+    """A progress callback: the line on stderr, after a bar when it starts ``[done/total]``."""
+    count = _COUNT.match(line)
+    if count is not None:
+        line = f"{progress_bar(int(count[1]), int(count[2]))} {line}"
     print(line, file=sys.stderr, flush=True)
 
 
