@@ -86,9 +86,9 @@ BAD = [
     (["simulate", "--start", "0,0,0,0,0", "--sigma", "0,0", "--velocity", "0,0,0,0",
       "--duration", "1"], "--velocity needs 5"),
     (["simulate", "--start", "0,0,0,0,0", "--sigma", "0,0", "--velocity", "0,0,0,0,0",
-      "--duration", "nan"], "duration must be a finite number"),
+      "--duration", "nan"], "--duration must be a finite number"),
     (["simulate", "--start", "0,0,0,0,0", "--sigma", "0,0", "--velocity", "0,0,0,0,0",
-      "--duration", "1", "--dt", "0"], "dt must be a finite number > 0"),
+      "--duration", "1", "--dt", "0"], "--dt must be a finite number > 0"),
 ]
 
 
@@ -174,7 +174,7 @@ def test_thermal_command(cli, tmp_path):
         (["solve", "--case", "paper-1", "--fault", "fire:0"], "unknown fault 'fire'"),
         (["solve", "--case", "paper-1", "--fault", "heater_open:5"], "index from 0 to 1"),
         (["solve", "--case", "paper-1", "--fault", "heater_open:0@x"], "time is not a number"),
-        (["solve", "--case", "paper-1", "--slip", "-0.1"], "slip_sigma must be"),
+        (["solve", "--case", "paper-1", "--slip", "-0.1"], "--slip must be"),
         (["solve", "--case", "paper-1", "--plant", "magic"], "invalid choice: 'magic'"),
         (["thermal", "--start-c", "70"], "--start-c must be above 0 C"),
         (["thermal", "--start-c", "0"], "--start-c must be above 0 C"),

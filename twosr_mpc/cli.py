@@ -257,6 +257,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     _check_output(args.json, (".json",), "--json")
     _check_output(args.plot, (".png",), "--plot")
     _check_animation(args.animate, "--animate")
+    require_number(args.slip, "--slip", strict=False, maximum=MAX_SLIP_SIGMA)
     options = PlantOptions(slip_sigma=args.slip, seed=args.seed,
                            faults=tuple(parse_fault(f) for f in args.fault))
     robot = load_robot(args.robot)
@@ -344,6 +345,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     q0 = task_configuration(parse_numbers(args.start, 5, "--start"), robot, "--start")
     sigma = as_sigma(parse_numbers(args.sigma, 2, "--sigma"), "--sigma")
     v = parse_numbers(args.velocity, 5, "--velocity")
+    require_number(args.duration, "--duration", strict=False)
+    require_number(args.dt, "--dt")
     traj = integrate(q0, sigma, v, args.duration, robot, args.model, args.dt)
     if not np.all(np.isfinite(traj.q)):
         raise InputError("--velocity is too large: the configuration overflowed within "
