@@ -141,3 +141,14 @@ def test_watchdog_options_are_validated(kwargs, match):
 
     with pytest.raises(InputError, match=match):
         WatchdogOptions(**kwargs)
+
+
+def test_wall_time_cap_ends_the_run_and_keeps_the_trajectory(robot, bend, cli, tmp_path):
+    res = solve(bend, robot, "mpc", max_time_s=BEND_MAX_S, max_wall_s=0.05)
+    assert res.status == "wall_time" and not res.success
+    _kept(res)
+    out = tmp_path / "wall.json"
+    code, _, _ = cli("solve", "--case", "paper-1", "--max-wall", "0.05", "--json", str(out))
+    assert code == 1 and json.loads(out.read_text())["status"] == "wall_time"
+    code, _, err = cli("solve", "--case", "paper-1", "--max-wall", "-1")
+    assert code == 2 and "--max-wall must be a finite number > 0" in err

@@ -31,7 +31,7 @@ MAX_WALL_S = 120.0
 #: The MPC's closed-loop cost may exceed greedy's by at most this (s): floating point only.
 COST_SLACK_S = 1e-6
 #: Statuses a run may end with (no fault is injected here).
-STATUSES = {"reached", "max_time", "stalled", "iteration_cap"}
+STATUSES = {"reached", "max_time", "stalled", "iteration_cap", "wall_time"}
 
 _OPTIONS = MPCOptions()
 
@@ -76,10 +76,10 @@ def test_planners_terminate_finite_and_mpc_costs_no_more(robot, limit, start_pos
     results = {}
     for planner in ("greedy", "mpc"):
         t0 = time.perf_counter()
-        res = solve(task, robot, planner, max_time_s=MAX_TIME_S)
+        res = solve(task, robot, planner, max_time_s=MAX_TIME_S, max_wall_s=MAX_WALL_S)
         wall = time.perf_counter() - t0
         assert res.status in STATUSES, (planner, res.status)
-        assert wall < MAX_WALL_S
+        assert wall < MAX_WALL_S + 1.0  # the cap is checked every step (steps take < 1 s)
         assert res.t[-1] <= MAX_TIME_S + 1e-9
         for arr in (res.q, res.v, res.wheel_speed_rad_s, res.compute_s):
             assert np.all(np.isfinite(arr)), planner

@@ -109,6 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "from time T s on; repeatable")
     p.add_argument("--max-time", type=float, default=3600.0, metavar="S",
                    help=f"simulated time limit in seconds (default 3600, at most {MAX_TIME_S:g})")
+    p.add_argument("--max-wall", type=float, default=None, metavar="S",
+                   help="wall-clock limit of the run in seconds (default none): ends it with the "
+                        "status wall_time")
     p.add_argument("--json", metavar="FILE", help="write the full result as JSON")
     p.add_argument("--plot", metavar="FILE", help="write a PNG of the motion")
     p.add_argument("--animate", metavar="FILE",
@@ -263,7 +266,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     task = _task_from_args(args, robot)
     t0 = time.perf_counter()
-    res = solve(task, robot, args.planner, args.model, args.max_time, args.plant, options)
+    if args.max_wall is not None:
+        require_number(args.max_wall, "--max-wall")
+    res = solve(task, robot, args.planner, args.model, args.max_time, args.plant, options,
+                args.max_wall)
     wall = time.perf_counter() - t0
     print(_summary(res))
     if args.json:

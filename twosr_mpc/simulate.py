@@ -168,17 +168,22 @@ def _weighted_error(robot: Robot, q: np.ndarray, target: np.ndarray) -> float:
 
 
 def run(controller: Controller, task: Task, plant: PlantLike,
-        max_time_s: float = 3600.0, watchdog: WatchdogOptions | None = None) -> RunResult:
+        max_time_s: float = 3600.0, watchdog: WatchdogOptions | None = None,
+        max_wall_s: float | None = None) -> RunResult:
     """Run one task in closed loop until it succeeds, fails or time runs out.
 
     Statuses: ``"reached"`` (success), ``"max_time"``, a fault the plant detected
     (``"thermistor_fault"``, ``"heater_fault"``, ``"transition_timeout"``), ``"stalled"`` (the
     progress watchdog of :mod:`twosr_mpc.watchdog`: the wheels were told to turn for
     ``watchdog.window_s`` seconds and the measured error did not drop; or the controller says
-    so) or the controller's own (``"iteration_cap"``, ...). The trajectory up to the end is
+    so), ``"wall_time"`` (the run took more than ``max_wall_s`` seconds of wall time, when
+    given) or the controller's own (``"iteration_cap"``, ...). The trajectory up to the end is
     always kept. ``max_time_s`` must be > 0 and at most :data:`MAX_TIME_S`.
     """
     require_number(max_time_s, "max_time", maximum=MAX_TIME_S)
+    if max_wall_s is not None:
+        require_number(max_wall_s, "max_wall")
+    wall_start = time.perf_counter()
     dog = ProgressWatchdog(watchdog)
     robot = plant.robot
     tol = task.tol(robot)
@@ -202,6 +207,9 @@ def run(controller: Controller, task: Task, plant: PlantLike,
             status = "reached"
             break
         if step == max_steps:
+            break
+        if max_wall_s is not None and time.perf_counter() - wall_start > max_wall_s:
+            status = "wall_time"
             break
         t0 = time.perf_counter()
         u = controller.make_step(y)
@@ -272,9 +280,11 @@ def solve(
     max_time_s: float = 3600.0,
     plant: str = "thermal",
     plant_options: PlantOptions | None = None,
+    max_wall_s: float | None = None,
 ) -> RunResult:
-    """Solve a pose-shape task with a named planner through a named plant."""
+    """Solve a pose-shape task with a named planner through a named plant (see :func:`run`)."""
     from .planners import make_planner
 
     controller = make_planner(planner, robot, model)
-    return run(controller, task, make_plant(robot, model, plant, plant_options), max_time_s)
+    return run(controller, task, make_plant(robot, model, plant, plant_options), max_time_s,
+               max_wall_s=max_wall_s)
