@@ -71,7 +71,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import control
 import numpy as np
 
 from .errors import InputError
@@ -720,6 +719,8 @@ def _operating_point(robot: Robot, metal_c: float) -> dict[str, float]:
 
 def _loops(robot: Robot, metal_c: float) -> tuple[Any, Any, dict[str, float]]:
     """Open loops (inner, outer) linearised about holding the metal at ``metal_c``."""
+    import control  # python-control imports matplotlib: only when the margins are asked for
+
     th = robot.thermal
     k = segment_constants(robot)
     op = _operating_point(robot, metal_c)
@@ -772,6 +773,8 @@ def _overshoot_pct(y: np.ndarray, final: float) -> float:
 
 
 def _loop_summary(open_loop: Any, horizon_s: float) -> dict[str, float]:
+    import control
+
     gm, pm, _sm, w_pc, w_gc, _wms = control.stability_margins(open_loop)
     closed = control.feedback(open_loop, 1)
     t = np.linspace(0.0, horizon_s, 4001)
