@@ -14,9 +14,10 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
+from twosr_mpc.geometry import lus_overlap
 from twosr_mpc.modes import curvature_limit
 from twosr_mpc.planners import MPCOptions
 from twosr_mpc.simulate import solve
@@ -44,6 +45,9 @@ def _cost(res) -> float:  # noqa: ANN001
 
 def _task(robot, start_pose, target_pose, k_start, k_target, reshape) -> Task:  # noqa: ANN001
     k_end = [k_target[j] if reshape[j] else k_start[j] for j in (0, 1)]
+    # a shape whose LUs would overlap is not a task (Task refuses it)
+    assume(not lus_overlap([*start_pose, *k_start], robot))
+    assume(not lus_overlap([*target_pose, *k_end], robot))
     return Task.from_arrays("generated", [*start_pose, *k_start], [*target_pose, *k_end], robot)
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from twosr_mpc import ConfigError, InputError
-from twosr_mpc.tasks import default_suites, find_case, load_suite, task_error, wrap_angle
+from twosr_mpc.tasks import Task, default_suites, find_case, load_suite, task_error, wrap_angle
 
 
 def test_paper_suite_has_the_five_experiments(robot):
@@ -73,3 +73,48 @@ def test_suite_with_tolerance_override(tmp_path, robot):
     task = load_suite(path, robot).tasks[0]
     assert task.tol(robot).position_m == 0.01
     assert task.tol(robot).orientation_rad == robot.tolerances.orientation_rad
+
+
+def _segments_cross(p1, p2, p3, p4) -> bool:  # noqa: ANN001
+    """Whether segments p1p2 and p3p4 properly intersect (orientation test)."""
+    def orient(a, b, c):  # noqa: ANN001, ANN202
+        return np.sign((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    return (orient(p1, p2, p3) != orient(p1, p2, p4)) and (orient(p3, p4, p1) != orient(p3, p4, p2))
+
+
+def _inside(point, square) -> bool:  # noqa: ANN001
+    """Whether a point is strictly inside a convex polygon given counter- or clockwise."""
+    def side(i: int) -> float:
+        e, d = square[(i + 1) % 4] - square[i], point - square[i]
+        return float(np.sign(e[0] * d[1] - e[1] * d[0]))
+
+    signs = [side(i) for i in range(4)]
+    return all(s > 0 for s in signs) or all(s < 0 for s in signs)
+
+
+def test_lu_overlap_matches_an_independent_polygon_test(robot):
+    """The separating-axis test against edge crossings and containment, over a grid of shapes
+    spanning every curvature up to a full circle."""
+    from twosr_mpc.geometry import lus_overlap, robot_outline
+
+    limit = 0.999 * 2 * np.pi / robot.geometry.segment_length_m
+    grid = np.linspace(-limit, limit, 23)
+    found = 0
+    for k1 in grid:
+        for k2 in grid:
+            q = np.array([0.1, -0.2, 0.7, k1, k2])
+            out = robot_outline(q, robot, n_arc=2)
+            a, b = out["lu1"][:4], out["lu2"][:4]
+            crossing = any(_segments_cross(a[i], a[(i + 1) % 4], b[j], b[(j + 1) % 4])
+                           for i in range(4) for j in range(4))
+            contained = _inside(a[0], b) or _inside(b[0], a)
+            assert lus_overlap(q, robot) == (crossing or contained), (k1, k2)
+            found += crossing or contained
+    assert 0 < found < grid.size ** 2  # both outcomes occur on the grid
+
+
+def test_task_with_overlapping_lus_is_refused(robot):
+    with pytest.raises(InputError, match="make the two LUs overlap"):
+        Task.from_arrays("curled", [0, 0, 0, -58.8, -40.1], [0, 0, 0, 0, 0], robot)
+    Task.from_arrays("open", [0, 0, 0, 37.91, 37.91], [0, 0, 0, 0, 0], robot)  # the cube grasp

@@ -261,3 +261,22 @@ def robot_outline(q: object, robot: Robot, n_arc: int = 25) -> dict[str, np.ndar
     d = np.column_stack([np.cos(heads), np.sin(heads)]) * rw
     out["wheels"] = np.stack([centres - d, centres + d], axis=1)
     return out
+
+
+def _separated(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two convex polygons (vertices in order) have a separating axis among their
+    edge normals (the separating axis theorem; touching counts as separated)."""
+    for poly in (a, b):
+        edges = np.diff(np.vstack([poly, poly[:1]]), axis=0)
+        for nx, ny in np.column_stack([-edges[:, 1], edges[:, 0]]):
+            pa, pb = a @ (nx, ny), b @ (nx, ny)
+            if pa.max() <= pb.min() or pb.max() <= pa.min():
+                return True
+    return False
+
+
+def lus_overlap(q: object, robot: Robot) -> bool:
+    """Whether the two LU blocks overlap at q (the segments curled so far that the units would
+    pass through each other: no such configuration is physical)."""
+    outline = robot_outline(q, robot, n_arc=2)
+    return not _separated(outline["lu1"][:4], outline["lu2"][:4])

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError, InputError
+from .geometry import lus_overlap
 from .modes import as_q
 from .params import MAX_MAGNITUDE, Robot, Tolerances, load_toml, parse_toml
 
@@ -56,13 +57,17 @@ MAX_HEADING_RAD = 1.0e3
 
 def task_configuration(q: object, robot: Robot, what: str = "q") -> np.ndarray:
     """Validate a start or target configuration: 5 finite numbers, curvatures within 2 pi / l,
-    |x|, |y| <= :data:`MAX_POSITION_M` and |phi| <= :data:`MAX_HEADING_RAD`."""
+    |x|, |y| <= :data:`MAX_POSITION_M` and |phi| <= :data:`MAX_HEADING_RAD`, and the two LU
+    blocks apart (:func:`~twosr_mpc.geometry.lus_overlap`)."""
     arr = as_q(q, robot.geometry, what)
     for i, name, limit, unit in ((0, "x", MAX_POSITION_M, "m"), (1, "y", MAX_POSITION_M, "m"),
                                  (2, "phi", MAX_HEADING_RAD, "rad")):
         if abs(arr[i]) > limit:
             raise InputError(f"{what}: {name} = {arr[i]:g} {unit} is beyond its limit "
                              f"|{name}| <= {limit:g} {unit}")
+    if lus_overlap(arr, robot):
+        raise InputError(f"{what}: curvatures ({arr[3]:g}, {arr[4]:g}) 1/m make the two LUs "
+                         "overlap")
     return arr
 
 
