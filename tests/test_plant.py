@@ -160,3 +160,29 @@ def test_plant_options_are_validated():
 def test_run_rejects_bad_time_limit(robot):
     with pytest.raises(InputError, match="max_time must be"):
         run(GreedyPlanner(robot), _short_task(robot), Plant(robot), max_time_s=float("nan"))
+
+
+@pytest.mark.parametrize("plant_kind", ["ideal", "thermal"])
+def test_a_bend_that_curls_the_lus_into_each_other_stops_with_lu_collision(robot, plant_kind):
+    """VSS1 bent ever further towards VSS2's curl: the blocks touch, the motion stops there and
+    the run ends with the fault; every state on the way is physical."""
+    from twosr_mpc.geometry import lus_overlap
+    from twosr_mpc.plant import IdealPlant
+
+    q0 = np.array([0.25, 0.25, 0.0, -30.0, -40.0])
+    if plant_kind == "ideal":
+        plant = IdealPlant(robot)
+        plant.reset(q0, (1, 0))
+    else:
+        plant = Plant(robot)
+        y = plant.reset(q0)
+        while y.stiffness[0] != "soft":  # heat VSS1 until it is molten, wheels still
+            y = plant.make_step(Command((1, 0), np.zeros(5)))
+    y = None
+    for _ in range(1500):
+        y = plant.make_step(Command((1, 0), np.array([-0.02, 0.0, 0.0, 0.0, 0.0])))
+        assert not lus_overlap(y.q, robot)
+        if y.fault is not None:
+            break
+    assert y is not None and y.fault == "lu_collision"
+    assert y.q[3] < -45.0  # it got close: the blocks touch near kappa1 = -48.6 1/m

@@ -17,7 +17,9 @@ return a :class:`~twosr_mpc.planners.base.Measurement` one control period later.
 
 Faults end the task with a named status (``Measurement.fault``): ``"thermistor_fault"`` (a
 reading at or beyond its range), ``"heater_fault"`` (heating requested but the temperature does
-not rise), ``"transition_timeout"`` (a segment's transition overran its time limit).
+not rise), ``"transition_timeout"`` (a segment's transition overran its time limit),
+``"lu_collision"`` (a bend would curl the two LU blocks into each other: the motion is stopped
+where the blocks touch, in both plants).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import numpy as np
 
 from .allocation import WheelAllocator
 from .errors import InputError, require_count, require_number
+from .geometry import lus_overlap
 from .kinematics import get_kinematics
 from .modes import RIGID, curvature_limit
 from .params import Robot
@@ -56,6 +59,14 @@ def _check_dt(dt_s: float) -> float:
     return require_number(dt_s, "plant dt")
 
 
+def _collides(robot: Robot, q: np.ndarray, q_next: np.ndarray) -> bool:
+    """Whether a step that changes the shape takes the LU blocks from apart into each other
+    (a step that keeps the curvatures cannot; only shape changes are checked)."""
+    if np.array_equal(q[3:], q_next[3:]) or not np.all(np.isfinite(q_next)):
+        return False
+    return lus_overlap(q_next, robot) and not lus_overlap(q, robot)
+
+
 class IdealPlant:
     """Ideal plant: instant stiffness changes, wheel-speed limits by uniform scaling of v.
 
@@ -80,6 +91,7 @@ class IdealPlant:
         self.last_v = np.zeros(5)
         self.last_omega = np.zeros(4)
         self.saturated = False
+        self.fault: str | None = None
 
     def reset(self, q0: np.ndarray, sigma0: tuple[int, int] = RIGID) -> Measurement:
         self.t_s = 0.0
@@ -87,6 +99,7 @@ class IdealPlant:
         self.sigma = sigma0
         self.last_v = np.zeros(5)
         self.last_omega = np.zeros(4)
+        self.fault = None
         return self.measure()
 
     heater_energy_j = 0.0
@@ -98,7 +111,7 @@ class IdealPlant:
     def measure(self) -> Measurement:
         s1, s2 = self.sigma
         names = ("soft" if s1 else "rigid", "soft" if s2 else "rigid")
-        return Measurement(self.t_s, self.q.copy(), names)
+        return Measurement(self.t_s, self.q.copy(), names, fault=self.fault)
 
     def make_step(self, u: Command) -> Measurement:
         self.sigma = (int(u.sigma[0]), int(u.sigma[1]))
@@ -117,7 +130,10 @@ class IdealPlant:
         if self.sigma != RIGID:
             lim = curvature_limit(self.sigma, self.robot.geometry)
             q_next[3:] = np.clip(q_next[3:], -lim, lim)
-        self.q = q_next
+        if _collides(self.robot, self.q, q_next):
+            self.fault = "lu_collision"
+        else:
+            self.q = q_next
         self.t_s += self.dt_s
         self.last_v = v
         self.last_omega = omega
@@ -303,7 +319,9 @@ class Plant:
         if mode != RIGID:
             lim = curvature_limit(mode, self.robot.geometry)
             q_next[3:] = np.clip(q_next[3:], -lim, lim)
-        if np.all(np.isfinite(q_next)):
+        if _collides(self.robot, self.q, q_next):
+            self.fault = "lu_collision"
+        elif np.all(np.isfinite(q_next)):
             self.q = q_next
         self.last_v, self.last_omega = v_act, omega_eff
 
