@@ -110,3 +110,21 @@ def test_make_step_before_reset(robot):
 
     with pytest.raises(RuntimeError, match="before reset"):
         MPCPlanner(robot).make_step(Measurement(0.0, np.zeros(5), ("rigid", "rigid")))
+
+
+@pytest.mark.parametrize(("k_start", "k_target"), [
+    ((-55.2, 3.4), (-4.9, -52.5)),   # only VSS1 first keeps the LUs apart
+    ((30.0, -26.4), (-1.8, 57.7)),   # likewise
+])
+def test_bend_order_keeps_the_lus_apart(robot, k_start, k_target):
+    """Bending the segments in the other order would curl the LU blocks into each other: the
+    MPC asks the mode layer for the safe order and reaches the task; left free it collides."""
+    task = Task.from_arrays("order", [0.25, 0.25, 0.0, *k_start], [0.26, 0.24, 0.2, *k_target],
+                            robot)
+    planner = MPCPlanner(robot)
+    res = run(planner, task, Plant(robot), max_time_s=1500.0)
+    assert planner._safe_first(task.start_q) == 0
+    assert res.success, res.status
+    free = MPCPlanner(robot)
+    free._safe_first = lambda q: None  # type: ignore[method-assign]
+    assert run(free, task, Plant(robot), max_time_s=1500.0).status == "lu_collision"

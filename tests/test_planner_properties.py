@@ -31,8 +31,9 @@ MAX_TIME_S = 1500.0
 MAX_WALL_S = 120.0
 #: The MPC's closed-loop cost may exceed greedy's by at most this (s): floating point only.
 COST_SLACK_S = 1e-6
-#: Statuses a run may end with (no fault is injected here).
-STATUSES = {"reached", "max_time", "stalled", "iteration_cap", "wall_time"}
+#: Statuses a run may end with (no fault is injected here; a task whose bends must curl the
+#: LUs into each other in either order ends in lu_collision, like the far corners below).
+STATUSES = {"reached", "max_time", "stalled", "iteration_cap", "wall_time", "lu_collision"}
 
 _OPTIONS = MPCOptions()
 
@@ -70,7 +71,8 @@ def limit(robot) -> float:  # noqa: ANN001
        k_target=st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
        reshape=st.tuples(st.booleans(), st.booleans()))
 @example(start_pose=(0.22, 0.19, -math.pi + 1e-3), target_pose=(0.30, 0.31, math.pi - 1e-3),
-         k_start=(1.0, -1.0), k_target=(-1.0, 1.0), reshape=(True, True))  # the far corners
+         k_start=(1.0, -1.0), k_target=(-1.0, 1.0), reshape=(True, True))  # far corners: no
+# order of the two bends keeps the LUs apart
 @example(start_pose=(0.26, 0.25, 0.0), target_pose=(0.26, 0.25, 3.0),
          k_start=(0.0, 0.0), k_target=(0.0, 0.0), reshape=(False, False))  # turning on the spot
 def test_planners_terminate_finite_and_mpc_costs_no_more(robot, limit, start_pose, target_pose,
@@ -89,7 +91,8 @@ def test_planners_terminate_finite_and_mpc_costs_no_more(robot, limit, start_pos
             assert np.all(np.isfinite(arr)), planner
         results[planner] = res
     mpc, greedy = results["mpc"], results["greedy"]
-    assert mpc.success, mpc.status
+    assert mpc.success or mpc.status == "lu_collision", mpc.status
     assert mpc.planner_status.get("greedy", 0) == 0
     if greedy.success:
+        assert mpc.success
         assert _cost(mpc) <= _cost(greedy) + COST_SLACK_S

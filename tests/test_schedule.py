@@ -141,3 +141,15 @@ def test_problem_validation():
         ScheduleProblem(**{**NOMINAL, "heater_now": (2, 0)}, bend_s=(0, 0), drive_s=0)
     with pytest.raises(InputError, match="drive_s must be a finite number >= 0"):
         ScheduleProblem(**NOMINAL, bend_s=(0, 0), drive_s=-1.0)
+
+
+def test_a_required_bend_order_is_kept(solver):
+    free = solver.solve(ScheduleProblem(**NOMINAL, bend_s=(2.0, 2.0), drive_s=0.0))
+    forced = 1 - free.first
+    s = solver.solve(ScheduleProblem(**NOMINAL, bend_s=(2.0, 2.0), drive_s=0.0, first=forced))
+    ref = enumerate_modes(ScheduleProblem(**NOMINAL, bend_s=(2.0, 2.0), drive_s=0.0,
+                                          first=forced))
+    assert s.first == forced and s.cost == pytest.approx(ref.cost, abs=COST_ATOL_S)
+    assert s.cost >= free.cost - COST_ATOL_S
+    with pytest.raises(InputError, match="first must be 0, 1 or None"):
+        ScheduleProblem(**NOMINAL, bend_s=(2.0, 2.0), drive_s=0.0, first=2)

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, require_number
+from ..geometry import lus_overlap
 from ..kinematics import get_kinematics
 from ..modes import RIGID, curvature_limit
 from ..params import Robot
@@ -51,6 +52,8 @@ __all__ = ["MPCOptions", "MPCPlanner", "PLANNER_STATUSES"]
 PLANNER_STATUSES = ("mpc", "shifted", "greedy")
 
 _RIGID_COLUMNS = (2, 3, 4)
+#: Samples along each bend's curvature path when checking it for LU collisions.
+_COLLISION_SAMPLES = 25
 
 
 @dataclass(frozen=True)
@@ -277,6 +280,7 @@ class MPCPlanner:
         drive_s = self._drive_time_s(q) if needs_drive else 0.0
         horizon = 4.0 * (sum(pick[1]) + sum(pick[3]) + sum(pick[4]) + sum(bend_s) + drive_s) + 60
         again = self._cold_delays() if opt.max_cycles > 1 else None
+        first = self._safe_first(q) if all(needs_bend) else None
         return ScheduleProblem(
             pre=pick[0], melt=pick[1], hold=pick[2], solidify=pick[3], rigid_in=pick[4],
             heater_now=self._heater, bend_s=bend_s, drive_s=drive_s,
@@ -284,7 +288,25 @@ class MPCPlanner:
             switch_cost_s=opt.switch_cost_s, horizon_s=horizon * opt.max_cycles,
             pre_again=None if again is None else again[0],
             melt_again=None if again is None else again[1],
+            first=first,
         )
+
+    def _safe_first(self, q: np.ndarray) -> int | None:
+        """The segment to bend first when bending one and then the other (each along its own
+        curvature, the other held) curls the LUs into each other in one order but not in the
+        other; ``None`` when both orders are free (or both collide: the plant will stop it)."""
+        assert self._task is not None
+        target = self._task.target_q
+        free = []
+        for j in (0, 1):  # j first, then the other
+            mid = q.copy()
+            mid[3 + j] = target[3 + j]
+            end = mid.copy()
+            end[4 - j] = target[4 - j]
+            free.append(not any(lus_overlap(a + s * (b - a), self.robot)
+                                for a, b in ((q, mid), (mid, end))
+                                for s in np.linspace(0.0, 1.0, _COLLISION_SAMPLES)))
+        return free.index(True) if free.count(True) == 1 else None
 
     def _cold_delays(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """(pre, melt) of heating a segment at the room temperature: upper bounds for a later

@@ -129,6 +129,9 @@ class ScheduleProblem:
         Upper bound on every time (the big-M of the disjunctions).
     pre_again, melt_again : tuple of float or None
         The delays of a later cycle, from a solid segment (``None``: ``pre`` and ``melt``).
+    first : int or None
+        When both segments bend: the segment that must bend first (e.g. because the other order
+        would curl the LUs into each other); ``None``: either.
     """
 
     pre: tuple[float, float]
@@ -145,6 +148,7 @@ class ScheduleProblem:
     horizon_s: float = 3000.0
     pre_again: tuple[float, float] | None = None
     melt_again: tuple[float, float] | None = None
+    first: int | None = None
 
     def __post_init__(self) -> None:
         for name in ("pre", "melt", "hold", "solidify", "rigid_in", "bend_s", "pre_again",
@@ -160,6 +164,8 @@ class ScheduleProblem:
         for name in ("drive_s", "power_w", "energy_weight_s_per_j", "switch_cost_s"):
             require_number(getattr(self, name), f"schedule {name}", strict=False)
         require_number(self.horizon_s, "schedule horizon_s")
+        if self.first not in (None, 0, 1) or isinstance(self.first, bool):
+            raise InputError(f"schedule first must be 0, 1 or None, got {self.first!r}")
 
     def delays(self, j: int, k: int) -> tuple[float, float]:
         """(pre, melt) of cycle k of segment j."""
@@ -323,6 +329,10 @@ def _problem_rows(p: ScheduleProblem, k: int):  # noqa: ANN202
             lbx[lay.ix[f"c{j}_0"]] = 1.0  # a curvature to change needs a cycle
         if p.heater_now[j]:
             ubx[lay.ix[f"ta{j}_0"]] = 0.0  # a heater that is on goes on (or off at once)
+    if p.first is not None:  # every pair of bends in the order asked for
+        for a in range(k):
+            for b in range(k):
+                lbx[lay.ix[f"y{a}_{b}"]] = ubx[lay.ix[f"y{a}_{b}"]] = float(p.first == 0)
     cost = np.zeros(len(lay))
     cost[lay.ix["T"]] = 1.0
     heat = p.energy_weight_s_per_j * p.power_w
