@@ -117,7 +117,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from .errors import InputError
-from .kinematics import LEVERS, MODELS, get_kinematics
+from .kinematics import LEVERS, check_model, get_kinematics
 from .modes import RIGID
 from .params import Robot
 from .tasks import Task, wrap_angle
@@ -154,12 +154,6 @@ KAPPA_GRID_MARGIN = 1.05
 THERMAL_SLACK_S = 0.1
 
 _SEGMENT_MODES = {0: ((1, 0), (1, 1)), 1: ((0, 1), (1, 1))}
-
-
-def _check_model(model: str) -> str:
-    if model not in MODELS:
-        raise InputError(f"unknown model {model!r}: choose one of {', '.join(MODELS)}")
-    return model
 
 
 # --------------------------------------------------------------------------- thermal part
@@ -406,7 +400,7 @@ def curvature_rate_limit(robot: Robot, segment: int, model: str = "exact") -> fl
     if segment not in (0, 1):
         raise InputError(f"segment must be 0 or 1, got {segment!r}")
     speed = robot.geometry.wheel_radius_m * robot.motors.max_wheel_speed_rad_s
-    if _check_model(model) == "exact":
+    if check_model(model) == "exact":
         thr = robot.kinematics.singular_lever_m2
         mins = _min_abs_levers(robot)
         best = 0.0
@@ -598,7 +592,7 @@ def task_time_lower_bound(task: Task, robot: Robot, model: str = "exact") -> Low
     -------
     LowerBound
     """
-    _check_model(model)
+    check_model(model)
     tol = task.tol(robot)
     s, t = task.start_q, task.target_q
     dt = CONTROL_PERIOD_S

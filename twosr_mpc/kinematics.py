@@ -36,6 +36,7 @@ from .spiral import body_position_derivative_sym, curvature_rate_sym, heading_ra
 
 __all__ = [
     "MODELS",
+    "check_model",
     "MAX_INTEGRATION_STEPS",
     "LEVERS",
     "Kinematics",
@@ -75,7 +76,8 @@ _EXACT_CASES = {
 }
 
 
-def _check_model(model: str) -> str:
+def check_model(model: str) -> str:
+    """``model`` if it is one of :data:`MODELS`, else an InputError naming the choices."""
     if model not in MODELS:
         raise InputError(f"unknown model {model!r}: choose one of {', '.join(MODELS)}")
     return model
@@ -187,7 +189,7 @@ def _paper_soft(q, flags, robot: Robot):  # noqa: ANN001, ANN202
 def jacobian_sym(q, sigma, robot: Robot, model: str = "exact"):  # noqa: ANN001, ANN201
     """J(q, sigma) as a 5 x 5 CasADi SX expression (q and sigma SX)."""
     flags = _mode_flags(sigma)
-    if _check_model(model) == "exact":
+    if check_model(model) == "exact":
         soft, _ = _exact_soft(q, flags, robot)
     else:
         soft = _paper_soft(q, flags, robot)
@@ -214,7 +216,7 @@ class Kinematics:
 
     def __init__(self, robot: Robot, model: str = "exact") -> None:
         self.robot = robot
-        self.model = _check_model(model)
+        self.model = check_model(model)
         q = ca.SX.sym("q", 5)
         sigma = ca.SX.sym("sigma", 2)
         v = ca.SX.sym("v", 5)
@@ -285,7 +287,7 @@ class Kinematics:
 @functools.lru_cache(maxsize=16)
 def get_kinematics(robot: Robot, model: str = "exact") -> Kinematics:
     """The shared :class:`Kinematics` of a robot and model (built on first use)."""
-    return Kinematics(robot, _check_model(model))
+    return Kinematics(robot, check_model(model))
 
 
 def jacobian(q: object, sigma: object, robot: Robot, model: str = "exact") -> np.ndarray:
@@ -300,7 +302,7 @@ def jacobian(q: object, sigma: object, robot: Robot, model: str = "exact") -> np
     robot : Robot
     model : {"exact", "paper"}
     """
-    kin = get_kinematics(robot, _check_model(model))
+    kin = get_kinematics(robot, check_model(model))
     return kin.jacobian(as_q(q), as_sigma(sigma))
 
 
@@ -327,7 +329,7 @@ def jacobian_batch(qs: object, sigma: object, robot: Robot, model: str = "exact"
         sig = np.tile(sig, (arr.shape[0], 1))
     if sig.shape != (arr.shape[0], 2) or not np.all((sig == 0.0) | (sig == 1.0)):
         raise InputError("sigma must be (2,) or (n, 2) values of 0 or 1")
-    return get_kinematics(robot, _check_model(model)).jacobian_batch(arr, sig)
+    return get_kinematics(robot, check_model(model)).jacobian_batch(arr, sig)
 
 
 def bend_levers(q: object, robot: Robot) -> np.ndarray:
@@ -382,7 +384,7 @@ def integrate(
     if duration_s / dt_s > MAX_INTEGRATION_STEPS:
         raise InputError(f"duration / dt = {duration_s / dt_s:.3g} steps is more than the "
                          f"{MAX_INTEGRATION_STEPS} an integration may take")
-    kin = get_kinematics(robot, _check_model(model))
+    kin = get_kinematics(robot, check_model(model))
     limit = curvature_limit(sig, robot.geometry)
     levers = kin.levers
     active = _active_levers(sig, va) if levers is not None else []

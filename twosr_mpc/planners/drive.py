@@ -46,7 +46,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import InputError, require_number
-from ..kinematics import MODELS, jacobian_sym
+from ..kinematics import check_model, jacobian_sym
 from ..modes import RIGID, as_q
 from ..params import Robot
 from ..wheels import configuration_matrix_sym
@@ -272,8 +272,7 @@ class MinTimeDrive:
 
     def __init__(self, robot: Robot, model: str = "exact", options: DriveOptions | None = None,
                  solver_wrapper: SolverWrapper | None = None) -> None:
-        if model not in MODELS:
-            raise InputError(f"unknown model {model!r}: choose one of {', '.join(MODELS)}")
+        check_model(model)
         self.robot = robot
         self.model = model
         self.options = options or DriveOptions()

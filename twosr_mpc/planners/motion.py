@@ -50,7 +50,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import InputError
-from ..kinematics import MODELS, get_kinematics, jacobian_sym
+from ..kinematics import check_model, get_kinematics, jacobian_sym
 from ..modes import RIGID, as_q, as_sigma, curvature_limit
 from ..params import Robot
 from ..tasks import wrap_angle
@@ -476,8 +476,7 @@ class MotionPlanner:
 
     def __init__(self, robot: Robot, model: str = "exact", options: MotionOptions | None = None,
                  solver_wrapper: SolverWrapper | None = None) -> None:
-        if model not in MODELS:
-            raise InputError(f"unknown model {model!r}: choose one of {', '.join(MODELS)}")
+        check_model(model)
         self.robot = robot
         self.model = model
         self.options = options or MotionOptions()
