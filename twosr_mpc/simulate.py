@@ -24,7 +24,7 @@ from .errors import InputError, require_number
 from .params import Robot
 from .planners.base import Command, Controller, Measurement
 from .plant import IdealPlant, Plant, PlantOptions, motion_mode
-from .tasks import Task, TaskError, task_error, wrap_angle
+from .tasks import Task, TaskError, error_vector, task_error
 from .watchdog import ProgressWatchdog, WatchdogOptions
 from .wheels import wheel_functions
 
@@ -162,9 +162,7 @@ def _commanded_peak(robot: Robot, y: Measurement, v: np.ndarray) -> float:
 
 
 def _weighted_error(robot: Robot, q: np.ndarray, target: np.ndarray) -> float:
-    e = np.asarray(target, dtype=float) - np.asarray(q, dtype=float)
-    e[2] = wrap_angle(e[2])
-    return float(np.linalg.norm(np.asarray(robot.weights) * e))
+    return float(np.linalg.norm(np.asarray(robot.weights) * error_vector(q, target)))
 
 
 def run(controller: Controller, task: Task, plant: PlantLike,

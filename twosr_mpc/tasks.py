@@ -76,6 +76,14 @@ def wrap_angle(a: float | np.ndarray) -> Any:
     return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def error_vector(q: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """``target - q`` with the heading difference wrapped into [-pi, pi): the error every
+    planner steers by (weighted by ``robot.weights``)."""
+    e = np.asarray(target, dtype=float) - np.asarray(q, dtype=float)
+    e[2] = float(wrap_angle(e[2]))
+    return e
+
+
 @dataclass(frozen=True)
 class TaskError:
     """How far a configuration is from a target, per kind of coordinate."""

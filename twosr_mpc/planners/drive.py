@@ -50,7 +50,7 @@ from ..kinematics import check_model, jacobian_sym
 from ..modes import RIGID, as_q
 from ..params import Robot
 from ..wheels import configuration_matrix_sym
-from .motion import ACCEPTED_RETURN_STATUSES, SolverWrapper, call_solver, ipopt_settings
+from .motion import SolverWrapper, call_solver, check_nlp_answer, ipopt_settings
 
 __all__ = ["DriveOptions", "DrivePlan", "MinTimeDrive", "DRIVE_FEASIBILITY_TOL"]
 
@@ -350,7 +350,11 @@ class MinTimeDrive:
         try:
             sol = self.solver_wrapper(nlp.solver, args)
             stats = dict(nlp.solver.stats())
-            rejected = self._check(nlp, sol, stats, p, lbx, ubg)
+            rejected = check_nlp_answer(sol, stats, nlp.nx, nlp.g_fun, p, (lbx, nlp.ubx),
+                                        (nlp.lbg, ubg), DRIVE_FEASIBILITY_TOL)
+            end_s = float(np.asarray(sol["x"], dtype=float).ravel()[0]) if rejected is None else 0.0
+            if rejected is None and not lbx[0] <= end_s:  # the grid needs T >= hold exactly
+                rejected = f"end time {end_s!r} below the held first step"
         except Exception as exc:  # noqa: BLE001 - any solver failure is reported, by design
             sol, rejected = None, f"solver raised {type(exc).__name__}: {exc}"
         solve_time = time.perf_counter() - t0
@@ -396,25 +400,3 @@ class MinTimeDrive:
         v_seq[:, 3] = -sn * world[0] + c * world[1]
         v_seq[:, 4] = world[2]
         return nlp.to_x(big_t, v_seq, p_seq, q0[:3])
-
-    def _check(self, nlp: _DriveNlp, sol: Any, stats: dict[str, Any], p: np.ndarray,
-               lbx: np.ndarray, ubg: np.ndarray) -> str | None:
-        """Why an answer cannot be used, or None."""
-        status = stats.get("return_status")
-        if status not in ACCEPTED_RETURN_STATUSES:
-            return f"ipopt status {status}"
-        try:
-            x = np.asarray(sol["x"], dtype=float).ravel()
-        except (KeyError, TypeError, ValueError):
-            return "malformed solver output"
-        if x.shape != (nlp.nx,) or not np.all(np.isfinite(x)):
-            return "non-finite or misshapen solution"
-        if not (lbx[0] <= x[0] <= nlp.ubx[0]):
-            return f"end time {x[0]!r} out of bounds"
-        g = np.asarray(nlp.g_fun(x, p), dtype=float).ravel()
-        if not np.all(np.isfinite(g)):
-            return "non-finite constraints"
-        violation = float(np.max(np.maximum(nlp.lbg - g, g - ubg)))
-        if violation > DRIVE_FEASIBILITY_TOL:
-            return f"constraint violation {violation:.3g} > {DRIVE_FEASIBILITY_TOL:g}"
-        return None

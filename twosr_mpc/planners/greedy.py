@@ -27,7 +27,7 @@ from ..errors import InputError, require_number
 from ..kinematics import get_kinematics
 from ..modes import MODES, RIGID, curvature_limit
 from ..params import Robot
-from ..tasks import Task, task_error, wrap_angle
+from ..tasks import Task, error_vector, task_error
 from ..wheels import wheel_functions
 from .base import Command, Measurement
 
@@ -105,9 +105,7 @@ class GreedyPlanner:
 
     def _error(self, q: np.ndarray) -> np.ndarray:
         assert self._task is not None
-        e = self._task.target_q - q
-        e[2] = wrap_angle(e[2])
-        return e
+        return error_vector(q, self._task.target_q)
 
     def candidate(self, q: np.ndarray, mode: tuple[int, int]) -> tuple[np.ndarray, float]:
         """The step Algorithm 1 proposes in one mode: (v, predicted weighted error).

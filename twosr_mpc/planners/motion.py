@@ -53,7 +53,7 @@ from ..errors import InputError
 from ..kinematics import check_model, get_kinematics, jacobian_sym
 from ..modes import RIGID, as_q, as_sigma, curvature_limit
 from ..params import Robot
-from ..tasks import wrap_angle
+from ..tasks import error_vector
 from ..wheels import configuration_matrix_sym, wheel_functions
 
 __all__ = [
@@ -66,6 +66,7 @@ __all__ = [
     "FEASIBILITY_TOL",
     "ACCEPTED_RETURN_STATUSES",
     "call_solver",
+    "check_nlp_answer",
     "ipopt_settings",
 ]
 
@@ -123,6 +124,37 @@ def ipopt_settings(max_iter: int, max_cpu_s: float, feasibility_tol: float) -> d
         "ipopt.constr_viol_tol": 0.1 * feasibility_tol,
         "ipopt.acceptable_constr_viol_tol": feasibility_tol,
     }
+
+
+def check_nlp_answer(sol: Any, stats: dict[str, Any], nx: int, g_fun: ca.Function,
+                     p: np.ndarray, x_bounds: tuple[np.ndarray, np.ndarray],
+                     g_bounds: tuple[np.ndarray, np.ndarray], tol: float) -> str | None:
+    """Why an ipopt answer cannot be used, or ``None`` when it can: an accepted return status,
+    a finite x of the right size, a finite objective and multipliers, and every bound and
+    constraint within ``tol``, recomputed from x (``g_fun(x, p)``), not taken from the solver."""
+    status = stats.get("return_status")
+    if status not in ACCEPTED_RETURN_STATUSES:
+        return f"ipopt status {status}"
+    try:
+        x = np.asarray(sol["x"], dtype=float).ravel()
+        f = float(np.asarray(sol["f"], dtype=float).ravel()[0])
+    except (KeyError, TypeError, ValueError, IndexError):
+        return "malformed solver output"
+    if x.shape != (nx,) or not (np.all(np.isfinite(x)) and math.isfinite(f)):
+        return "non-finite or misshapen solution"
+    for name in ("lam_x", "lam_g"):
+        lam = np.asarray(sol.get(name, np.zeros(1)), dtype=float)
+        if not np.all(np.isfinite(lam)):
+            return f"non-finite {name}"
+    g = np.asarray(g_fun(x, p), dtype=float).ravel()
+    if not np.all(np.isfinite(g)):
+        return "non-finite constraints"
+    (lbx, ubx), (lbg, ubg) = x_bounds, g_bounds
+    violation = max(float(np.max(np.maximum(lbx - x, x - ubx))),
+                    float(np.max(np.maximum(lbg - g, g - ubg))))
+    if violation > tol:
+        return f"constraint violation {violation:.3g} > {tol:g}"
+    return None
 
 
 def call_solver(solver: ca.Function, args: dict[str, Any]) -> dict[str, Any]:
@@ -567,7 +599,8 @@ class MotionPlanner:
         try:
             sol: dict[str, Any] | None = self.solver_wrapper(nlp.solver, args)
             stats = dict(nlp.solver.stats())
-            rejected = self._check(nlp, sol, stats, p, lbx, ubx, lbg, ubg)
+            rejected = check_nlp_answer(sol, stats, nlp.nx, nlp.g_fun, p, (lbx, ubx),
+                                        (lbg, ubg), FEASIBILITY_TOL)
         except Exception as exc:  # noqa: BLE001 - any solver failure falls back, by design
             sol, rejected = None, f"solver raised {type(exc).__name__}: {exc}"
         solve_time = time.perf_counter() - t0
@@ -639,33 +672,6 @@ class MotionPlanner:
         return (x0, _shift_blocks(memory.lam_x, nlp.horizon, whole),
                 _shift_blocks(memory.lam_g, nlp.horizon, whole))
 
-    def _check(self, nlp: _Nlp, sol: Any, stats: dict[str, Any], p: np.ndarray,
-               lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray,
-               ubg: np.ndarray) -> str | None:
-        """Why a solver answer cannot be used, or None when it can."""
-        status = stats.get("return_status")
-        if status not in ACCEPTED_RETURN_STATUSES:
-            return f"ipopt status {status}"
-        try:
-            x = np.asarray(sol["x"], dtype=float).ravel()
-            f = float(np.asarray(sol["f"], dtype=float).ravel()[0])
-        except (KeyError, TypeError, ValueError, IndexError):
-            return "malformed solver output"
-        if x.shape != (nlp.nx,) or not (np.all(np.isfinite(x)) and math.isfinite(f)):
-            return "non-finite or misshapen solution"
-        for name in ("lam_x", "lam_g"):
-            lam = np.asarray(sol.get(name, np.zeros(1)), dtype=float)
-            if not np.all(np.isfinite(lam)):
-                return f"non-finite {name}"
-        g = np.asarray(nlp.g_fun(x, p)).ravel()
-        if not np.all(np.isfinite(g)):
-            return "non-finite constraints"
-        violation = max(float(np.max(np.maximum(lbx - x, x - ubx))),
-                        float(np.max(np.maximum(lbg - g, g - ubg))))
-        if violation > FEASIBILITY_TOL:
-            return f"constraint violation {violation:.3g} > {FEASIBILITY_TOL:g}"
-        return None
-
     def _limit(self, nlp: _Nlp, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """v restricted to the columns, scaled to the wheel limits and to the curvature limit."""
         out = np.zeros(5)
@@ -695,8 +701,7 @@ class MotionPlanner:
 
     def _proportional(self, nlp: _Nlp, q: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """The greedy candidate restricted to the columns: ``(W J)^+ W lambda e``."""
-        e = goal - q
-        e[2] = wrap_angle(e[2])
+        e = error_vector(q, goal)
         jac = np.asarray(self._kin.J(q, nlp.sigma))[:, list(nlp.columns)]
         v = np.zeros(5)
         if not np.all(np.isfinite(jac)):

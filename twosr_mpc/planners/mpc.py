@@ -37,7 +37,7 @@ from ..geometry import lus_overlap
 from ..kinematics import get_kinematics
 from ..modes import RIGID, curvature_limit
 from ..params import Robot
-from ..tasks import Task, wrap_angle
+from ..tasks import Task, error_vector
 from ..thermal import FibreThermal
 from ..wheels import wheel_functions
 from .base import Command, Measurement
@@ -194,9 +194,7 @@ class MPCPlanner:
 
     def _errors(self, q: np.ndarray) -> np.ndarray:
         assert self._task is not None
-        e = self._task.target_q - q
-        e[2] = float(wrap_angle(e[2]))
-        return e
+        return error_vector(q, self._task.target_q)
 
     def _needs(self, q: np.ndarray) -> tuple[tuple[bool, bool], bool]:
         assert self._task is not None
@@ -250,9 +248,7 @@ class MPCPlanner:
         sp_cool = np.array([th.rigid_setpoint_c, th.rigid_setpoint_c])
         limit = 10 * (th.melt_time_s + th.solidify_time_s)
         sim = est.copy()
-        pre = 0.0 if state != "rigid" else _time_until(
-            sim, j, sp_heat, lambda s: s.stiffness[j] != "rigid", limit, dt)
-        melt = pre + _time_until(sim, j, sp_heat, lambda s: s.stiffness[j] == "soft", limit, dt)
+        pre, melt = self._heat_until_molten(sim, j)
         sim.step(sp_heat, max(bend_s, dt))  # heated on through the bend
         after = sim.copy()
         hold = _time_until(after, j, sp_cool, lambda s: s.stiffness[j] != "soft", limit, dt)
@@ -312,21 +308,22 @@ class MPCPlanner:
         """(pre, melt) of heating a segment at the room temperature: upper bounds for a later
         cycle, which starts from a segment just solid and warmer."""
         if self._cold is None:
-            th = self.robot.thermal
-            sp_heat = np.array([th.soft_setpoint_c, th.soft_setpoint_c])
-            limit = 10 * (th.melt_time_s + th.solidify_time_s)
-            dt = self.options.prediction_step_s
-            pres, melts = [], []
-            for j in (0, 1):
-                sim = FibreThermal(self.robot)
-                pre = _time_until(sim, j, sp_heat, lambda s, j=j: s.stiffness[j] != "rigid",
-                                  limit, dt)
-                melts.append(pre + _time_until(sim, j, sp_heat,
-                                               lambda s, j=j: s.stiffness[j] == "soft", limit,
-                                               dt))
-                pres.append(pre)
-            self._cold = ((pres[0], pres[1]), (melts[0], melts[1]))
+            (p0, m0), (p1, m1) = (self._heat_until_molten(FibreThermal(self.robot), j)
+                                  for j in (0, 1))
+            self._cold = ((p0, p1), (m0, m1))
         return self._cold
+
+    def _heat_until_molten(self, sim: FibreThermal, j: int) -> tuple[float, float]:
+        """Heat segment j of sim (in place) until molten: (time it stays solid, time to be
+        molten), 0 for the first when it is not solid now."""
+        th = self.robot.thermal
+        sp_heat = np.array([th.soft_setpoint_c, th.soft_setpoint_c])
+        limit = 10 * (th.melt_time_s + th.solidify_time_s)
+        dt = self.options.prediction_step_s
+        pre = 0.0 if sim.stiffness[j] != "rigid" else _time_until(
+            sim, j, sp_heat, lambda s: s.stiffness[j] != "rigid", limit, dt)
+        return pre, pre + _time_until(sim, j, sp_heat, lambda s: s.stiffness[j] == "soft",
+                                      limit, dt)
 
     def _goal_radius(self, parts: tuple[str, ...]) -> float:
         """The motion's goal radius in the robot's weighted units (one over its tolerances):

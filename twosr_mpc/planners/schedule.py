@@ -378,13 +378,36 @@ def _to_schedule(x: np.ndarray, p: ScheduleProblem, k: int, cost: float, status:
                     solve_time_s=elapsed)
 
 
+@dataclass(frozen=True)
+class _Data:
+    """One problem's numbers: ``lo <= amat x <= hi``, ``lbx <= x <= ubx``, cost ``c x + offset``."""
+
+    amat: sp.csc_matrix
+    lo: np.ndarray
+    hi: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    cost: np.ndarray
+    offset: float
+
+
+def _problem_data(p: ScheduleProblem, k: int) -> _Data:
+    rows, lbx, ubx, cost, offset = _problem_rows(p, k)
+    amat, lo, hi = _matrix(rows, k)
+    return _Data(amat, lo, hi, lbx, ubx, cost, offset)
+
+
 def check_answer(x: object, p: ScheduleProblem, max_cycles: int = 1) -> np.ndarray | None:
     """Return x (binaries rounded) when it is finite, integral and feasible; else ``None``."""
-    lay = _layout(max_cycles)
+    return _checked(x, max_cycles, _problem_data(p, max_cycles))
+
+
+def _checked(x: object, k: int, data: _Data) -> np.ndarray | None:
+    lay = _layout(k)
     arr = np.asarray(x, dtype=float).ravel()
     if arr.shape != (len(lay),) or not np.all(np.isfinite(arr)):
         return None
-    rows, lbx, ubx, _, _ = _problem_rows(p, max_cycles)
+    lbx, ubx = data.lbx, data.ubx
     ib = [lay.ix[n] for n in lay.binary]
     if np.any(np.abs(arr[ib] - np.round(arr[ib])) > INTEGRALITY_TOL):
         return None
@@ -392,9 +415,8 @@ def check_answer(x: object, p: ScheduleProblem, max_cycles: int = 1) -> np.ndarr
     arr[ib] = np.round(arr[ib])
     if np.any(arr < lbx - FEASIBILITY_TOL) or np.any(arr > ubx + FEASIBILITY_TOL):
         return None
-    amat, lo, hi = _matrix(rows, max_cycles)
-    ax = amat @ arr
-    if np.any(ax < lo - FEASIBILITY_TOL) or np.any(ax > hi + FEASIBILITY_TOL):
+    ax = data.amat @ arr
+    if np.any(ax < data.lo - FEASIBILITY_TOL) or np.any(ax > data.hi + FEASIBILITY_TOL):
         return None
     return arr
 
@@ -414,8 +436,7 @@ class ScheduleSolver:
         self.max_cycles = check_cycles(max_cycles)
         lay = _layout(max_cycles)
         probe = ScheduleProblem((1, 1), (1, 1), (1, 1), (1, 1), (1, 1), (0, 0), (1, 1), 1.0)
-        rows, *_ = _problem_rows(probe, max_cycles)
-        amat, _, _ = _matrix(rows, max_cycles)
+        amat = _problem_data(probe, max_cycles).amat
         # every coefficient that any problem can have is structurally present in the probe
         self._pattern = ca.Sparsity(amat.shape[0], amat.shape[1], amat.indptr.tolist(),
                                     amat.indices.tolist())
@@ -434,29 +455,25 @@ class ScheduleSolver:
         lay = _layout(self.max_cycles)
         return len(lay.continuous), len(lay.binary)
 
-    def _data(self, p: ScheduleProblem):  # noqa: ANN202
-        rows, lbx, ubx, cost, offset = _problem_rows(p, self.max_cycles)
-        amat, lo, hi = _matrix(rows, self.max_cycles)
-        if amat.nnz != self._pattern.nnz():  # cannot happen: the rows' structure is fixed
-            raise RuntimeError("schedule constraint pattern changed")
-        return ca.DM(self._pattern, amat.data), lo, hi, lbx, ubx, cost, offset
-
     def solve(self, problem: ScheduleProblem) -> Schedule | None:
         """The optimal schedule, or ``None`` when HiGHS fails or its answer does not check."""
         t0 = time.perf_counter()
         self.solves += 1
-        amat, lo, hi, lbx, ubx, cost, offset = self._data(problem)
+        d = _problem_data(problem, self.max_cycles)  # built once, for the solve and the check
+        if d.amat.nnz != self._pattern.nnz():  # cannot happen: the rows' structure is fixed
+            raise RuntimeError("schedule constraint pattern changed")
         try:
-            res = self._solver(g=cost, a=amat, lba=lo, uba=hi, lbx=lbx, ubx=ubx)
+            res = self._solver(g=d.cost, a=ca.DM(self._pattern, d.amat.data), lba=d.lo,
+                               uba=d.hi, lbx=d.lbx, ubx=d.ubx)
         except RuntimeError:
             return None
         if not self._solver.stats().get("success", False):
             return None
-        x = check_answer(np.asarray(res["x"]).ravel(), problem, self.max_cycles)
+        x = _checked(np.asarray(res["x"]).ravel(), self.max_cycles, d)
         if x is None:
             return None
-        return _to_schedule(x, problem, self.max_cycles, float(cost @ x + offset), "optimal",
-                            time.perf_counter() - t0)
+        return _to_schedule(x, problem, self.max_cycles, float(d.cost @ x + d.offset),
+                            "optimal", time.perf_counter() - t0)
 
 
 def mode_sequences(max_cycles: int = 1) -> list[dict[str, int]]:
@@ -487,8 +504,8 @@ def enumerate_modes(problem: ScheduleProblem, max_cycles: int = 1) -> Schedule |
     """
     t0 = time.perf_counter()
     lay = _layout(max_cycles)
-    rows, lbx, ubx, cost, offset = _problem_rows(problem, max_cycles)
-    amat, lo, hi = _matrix(rows, max_cycles)
+    d = _problem_data(problem, max_cycles)
+    amat, lo, hi, lbx, ubx, cost, offset = d.amat, d.lo, d.hi, d.lbx, d.ubx, d.cost, d.offset
     a_ub = sp.vstack([amat, -amat]).tocsr()
     b_ub = np.concatenate([hi, -lo])
     finite = np.isfinite(b_ub)
