@@ -26,7 +26,8 @@ from twosr_mpc import load_robot
 from twosr_mpc.planners.drive import DriveOptions, MinTimeDrive
 from twosr_mpc.tasks import find_case
 
-GROUPS = (("paper", "paper-"), ("random", "random-"), ("scenarios", ("cylinder-", "cube-")))
+GROUPS = (("paper", "paper-"), ("random", "random-"), ("uniform", "uniform-"),
+          ("scenarios", ("cylinder-", "cube-")))
 #: Steps of the fine minimum-time drive, and the length of its first step (s).
 FINE_STEPS = 200
 FIRST_STEP_S = 1e-3

@@ -2,9 +2,9 @@
 
 Usage: ``python benchmarks/targets.py bench-out/runs.jsonl``
 
-Per group of tasks (the paper's, the random suite, the scenarios): MPC never slower than greedy
-(paired by task and seed), mean task-time saving, switches never more, success rate, median
-ratio to the lower bound, worst compute p95 per step and worst wall time of a task. Compute
+Per group of tasks (the paper's, the two random suites, the scenarios): MPC never slower than
+greedy (paired by task and seed), mean task-time saving, switches never more, success rate,
+median ratio to the lower bound, worst compute p95 per step and worst wall time of a task. Compute
 figures are only meaningful from a sweep run with ``-j 1`` (parallel runs share the cores).
 """
 
@@ -14,7 +14,8 @@ import argparse
 import json
 import statistics
 
-GROUPS = (("paper", "paper-"), ("random", "random-"), ("scenarios", ("cylinder-", "cube-")))
+GROUPS = (("paper", "paper-"), ("random", "random-"), ("uniform", "uniform-"),
+          ("scenarios", ("cylinder-", "cube-")))
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""The shipped task suites: paper, random (generated) and the paper's application scenarios."""
+"""The shipped task suites: paper, the two random (generated) suites and the paper's scenarios."""
 
 from __future__ import annotations
 
@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from twosr_mpc.errors import InputError
 from twosr_mpc.geometry import robot_outline
-from twosr_mpc.tasks import DEFAULT_SUITE_FILES, default_suites, load_suite
+from twosr_mpc.tasks import DEFAULT_SUITE_FILES, default_suites, load_suite, random_tasks
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = resources.files("twosr_mpc.models")
@@ -69,9 +70,10 @@ def test_each_shipped_suite_loads(fname, robot):
 
 
 def test_new_suites_are_shipped_by_default(robot):
-    assert {"random_tasks.toml", "scenarios.toml"} <= set(DEFAULT_SUITE_FILES)
+    assert {"random_tasks.toml", "uniform_tasks.toml", "scenarios.toml"} <= set(
+        DEFAULT_SUITE_FILES)
     names = [s.name for s in default_suites(robot)]
-    assert names == ["paper", "random", "scenarios"]
+    assert names == ["paper", "random", "uniform", "scenarios"]
     pyproject = (ROOT / "pyproject.toml").read_text()
     assert '"twosr_mpc.models" = ["*.toml"]' in pyproject
 
@@ -94,16 +96,43 @@ def test_random_suite_size_names_limits_and_kinds(robot):
         assert np.all((d == 0.0) | (d >= 2.99))
 
 
-def test_shipped_random_file_equals_fresh_generation(robot, tmp_path):
+def test_uniform_suite_draws_whole_configurations(robot):
+    suite = _suite("uniform_tasks.toml", robot)
+    n = len(suite.tasks)
+    assert n >= 50
+    assert all(t.name == f"uniform-{i + 1:03d}" for i, t in enumerate(suite.tasks))
+    lo, hi = -40.0, 40.0
+    for t in suite.tasks:
+        q = np.r_[t.start_q, t.target_q]
+        assert np.all((q[[3, 4, 8, 9]] >= lo) & (q[[3, 4, 8, 9]] <= hi))
+        assert np.all((q[[0, 5]] >= 0.22) & (q[[0, 5]] <= 0.30))
+        assert np.all((q[[1, 6]] >= 0.19) & (q[[1, 6]] <= 0.31))
+        assert np.all((q[[2, 7]] >= -1.0) & (q[[2, 7]] <= 1.0))
+    # independent draws: reshaping one segment only is rare and reshaping none rarer still
+    counts = Counter(_kind(t) for t in suite.tasks)
+    assert counts[3] >= 0.9 * n, counts
+    # and not the kinds suite's tasks again
+    kinds = _suite("random_tasks.toml", robot)
+    assert not {t.start for t in suite.tasks} & {t.start for t in kinds.tasks}
+
+
+@pytest.mark.parametrize(("mix", "fname"), [("kinds", "random_tasks.toml"),
+                                            ("uniform", "uniform_tasks.toml")])
+def test_shipped_random_file_equals_fresh_generation(robot, tmp_path, mix, fname):
     script = _load_script()
-    shipped = MODELS.joinpath("random_tasks.toml").read_text(encoding="utf-8")
-    assert script.render(robot) == shipped
+    shipped = MODELS.joinpath(fname).read_text(encoding="utf-8")
+    assert script.render(robot, mix=mix) == shipped
     out = tmp_path / "r.toml"
-    assert script.main(["--out", str(out)]) == 0
+    assert script.main(["--mix", mix, "--out", str(out)]) == 0
     first = out.read_bytes()
-    assert script.main(["--out", str(out)]) == 0
+    assert script.main(["--mix", mix, "--out", str(out)]) == 0
     assert out.read_bytes() == first == shipped.encode("utf-8")
-    assert f"seed={script.SEED}" in shipped and "Distribution:" in shipped
+    assert f"seed={script.SEED}" in shipped and f'Distribution, mix="{mix}":' in shipped
+
+
+def test_random_tasks_refuses_an_unknown_mix(robot):
+    with pytest.raises(InputError, match="unknown mix 'stratified'"):
+        random_tasks(robot, 4, seed=1, mix="stratified")
 
 
 @pytest.mark.parametrize(("name", "j", "r"), [
