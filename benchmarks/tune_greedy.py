@@ -2,8 +2,9 @@
 
 A grid search over :class:`twosr_mpc.planners.GreedyOptions` (``gain_per_s``,
 ``min_progress_per_s`` and optionally ``step_s``): every setting runs the paper's five tasks (and
-optionally a seeded set of random tasks near the paper's workspace: x, y in [0.2, 0.3] m, phi in
-[-1, 1] rad, kappa in [-40, 40] 1/m) through the thermal plant with the exact model. The best
+optionally a seeded set of random tasks, drawn like the shipped suite "uniform":
+:func:`twosr_mpc.tasks.random_tasks` with ``mix="uniform"``, start and target anywhere in the
+paper's workspace) through the thermal plant with the exact model. The best
 setting is the one with the smallest mean task time among those that reach every task (failing
 that, the most successes). Runs are spread over a :class:`concurrent.futures.ProcessPoolExecutor`.
 A run that has not finished within ``--max-time`` simulated seconds counts as a failure.
@@ -42,15 +43,11 @@ from twosr_mpc.planners import GreedyOptions, GreedyPlanner
 from twosr_mpc.plant import Plant
 from twosr_mpc.results import write_json
 from twosr_mpc.simulate import run
-from twosr_mpc.tasks import Task, default_suites
+from twosr_mpc.tasks import default_suites, random_tasks
 
 DEFAULT_GAINS = (1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
 DEFAULT_MIN_PROGRESS = (0.05, 0.1, 0.2, 0.5, 1.0, 2.0)
 DEFAULT_STEP_S = (0.02,)
-#: Workspace of the random tasks (the paper's).
-XY_RANGE_M = (0.2, 0.3)
-PHI_RANGE_RAD = (-1.0, 1.0)
-KAPPA_RANGE_PER_M = (-40.0, 40.0)
 MODEL = "exact"
 
 _ROBOT = None
@@ -61,20 +58,6 @@ def _robot():
     if _ROBOT is None:
         _ROBOT = load_robot()
     return _ROBOT
-
-
-def random_tasks(n: int, seed: int, robot) -> list[Task]:
-    """``n`` seeded random tasks in the paper's workspace."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for i in range(n):
-        q = []
-        for _ in range(2):
-            q.append([rng.uniform(*XY_RANGE_M), rng.uniform(*XY_RANGE_M),
-                      rng.uniform(*PHI_RANGE_RAD), rng.uniform(*KAPPA_RANGE_PER_M),
-                      rng.uniform(*KAPPA_RANGE_PER_M)])
-        out.append(Task.from_arrays(f"random-{i + 1}", q[0], q[1], robot))
-    return out
 
 
 def run_one(job: tuple) -> dict:
@@ -181,7 +164,9 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--random must be >= 0, --workers >= 1 and --max-time > 0")
 
     robot = _robot()
-    tasks = list(default_suites(robot)[0].tasks) + random_tasks(args.random, args.seed, robot)
+    tasks = list(default_suites(robot)[0].tasks)
+    if args.random:
+        tasks += random_tasks(robot, args.random, args.seed, prefix="tune", mix="uniform")
     names = [t.name for t in tasks]
     settings = list(itertools.product(args.gains, args.min_progress, args.step_s))
     jobs = [(g, m, s, task, args.max_time) for (g, m, s) in settings for task in tasks]
@@ -209,7 +194,9 @@ def main(argv: list[str] | None = None) -> int:
         default.gain_per_s, default.min_progress_per_s, default.step_s)]
     if base:
         b = base[0]
-        print(f"default (gain 2, min progress 0.2, step 0.02): reached {b['successes']}/"
+        print(f"default (gain {default.gain_per_s:g}, min progress "
+              f"{default.min_progress_per_s:g}, step {default.step_s:g}): reached "
+              f"{b['successes']}/"
               f"{b['tasks']}, mean task time {b['mean_task_time_s']:.1f} s")
     cpu = platform.processor() or platform.machine()
     print(f"wall time {wall:.0f} s for {len(jobs)} runs ({cpu}, {args.workers} workers)")

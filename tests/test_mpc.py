@@ -128,3 +128,22 @@ def test_bend_order_keeps_the_lus_apart(robot, k_start, k_target):
     free = MPCPlanner(robot)
     free._safe_first = lambda q: None  # type: ignore[method-assign]
     assert run(free, task, Plant(robot), max_time_s=1500.0).status == "lu_collision"
+
+
+#: Curvature error of the untouched segment, as a fraction of the tolerance: beyond the MPC's
+#: curvature margin (0.9) yet within the tolerance, so the task is reached without reshaping it.
+PASSING_FRACTION = 0.96
+
+
+def test_a_rigid_segment_within_tolerance_is_not_reshaped(robot):
+    """Like random task uniform-013 (VSS1 off by 0.96 1/m): the MPC used to heat, bend and cool
+    VSS1 as well, four switches where greedy needs two."""
+    tol = robot.tolerances.curvature_per_m
+    task = Task.from_arrays("nearly", [0.25, 0.25, 0.0, -20.0, 5.0],
+                            [0.26, 0.24, 0.2, -20.0 + PASSING_FRACTION * tol, 15.0], robot)
+    res = run(MPCPlanner(robot), task, Plant(robot), max_time_s=600.0)
+    assert res.success, res.status
+    assert res.stiffness_switches == 2
+    assert all(s[0] == "rigid" for s in res.stiffness)
+    greedy = solve(task, robot, "greedy")
+    assert greedy.success and res.task_time_s <= greedy.task_time_s + TIME_SLACK_S

@@ -69,7 +69,8 @@ class MPCOptions:
         heater power) and seconds per heater switch.
     pose_margin, curvature_margin : float
         A pose (curvature) error beyond these fractions of the tolerances still needs driving
-        (bending); within them it is done.
+        (bending); within them it is done. The curvature margin applies to a soft segment; one
+        that is not soft is done within the tolerance itself (it cannot change its curvature).
     goal_radius : float
         The motion aims into the ball of this fraction of the tolerances around the goal (the
         ``"reach"`` stage cost): it enters it at speed rather than braking for the goal itself.
@@ -196,13 +197,19 @@ class MPCPlanner:
         assert self._task is not None
         return error_vector(q, self._task.target_q)
 
-    def _needs(self, q: np.ndarray) -> tuple[tuple[bool, bool], bool]:
+    def _needs(self, q: np.ndarray, stiffness: tuple[str, str]) -> tuple[tuple[bool, bool], bool]:
+        """Which segments still need bending, and whether the pose still needs driving.
+
+        A soft segment is done within ``curvature_margin`` of the tolerance; a segment that is
+        not soft cannot change its curvature, so an error within the tolerance itself is final
+        for it (a heating cycle of some 190 s is never spent on an error that already passes).
+        """
         assert self._task is not None
         tol = self._task.tol(self.robot)
         opt = self.options
         e = self._errors(q)
-        bend = tuple(bool(abs(e[3 + j]) > opt.curvature_margin * tol.curvature_per_m)
-                     for j in (0, 1))
+        bend = tuple(bool(abs(e[3 + j]) > tol.curvature_per_m * (
+            opt.curvature_margin if stiffness[j] == "soft" else 1.0)) for j in (0, 1))
         drive = bool(math.hypot(e[0], e[1]) > opt.pose_margin * tol.position_m
                      or abs(e[2]) > opt.pose_margin * tol.orientation_rad)
         return bend, drive  # type: ignore[return-value]
@@ -383,7 +390,7 @@ class MPCPlanner:
             self._estimator.step(sp, y.t_s - self._t_last)
         self._t_last = y.t_s
         q = np.asarray(y.q, dtype=float)
-        needs_bend, needs_drive = self._needs(q)
+        needs_bend, needs_drive = self._needs(q, y.stiffness)
         key = (y.stiffness, needs_bend, needs_drive)
         due = (self._last_key is None or key != self._last_key
                or y.t_s - self._t_attempt >= self.options.replan_period_s)
