@@ -62,7 +62,7 @@ def test_cli_bench_end_to_end_then_resumes(cli, tmp_path, suite_file, monkeypatc
     assert "| greedy | exact | 0 | 2 | 100% |" in summary
     assert summary in stdout  # the table is printed at the end
     assert "[4/4] " in err and ": reached " in err  # progress lines on stderr
-    for png in ("time_cdf.png", "paired_bars.png", "compute_hist.png"):
+    for png in ("time_cdf.png", "paired_scatter.png", "paired_bars.png", "compute_hist.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
     # second call: every run is finished, none runs again, the files stay the same size
@@ -221,3 +221,19 @@ def test_progress_bar_on_stderr(capsys):
     err = capsys.readouterr().err.splitlines()
     assert err[0].startswith("|" + "#" * (BAR_WIDTH // 2)) and err[0].endswith("reached 1.0 s")
     assert err[1] == "no count"
+
+
+def test_write_plots_leaves_out_bars_for_many_tasks(tmp_path):
+    """Past PAIRED_BARS_MAX_TASKS tasks only the scatter shows the pairs."""
+    def rows(n):
+        return [{"task": f"t{i}", "planner": p, "seed": 0, "success": True,
+                 "task_time_s": 100.0 + i + (50.0 if p == "greedy" else 0.0),
+                 "compute_p95_s": 1e-3} for i in range(n) for p in ("mpc", "greedy")]
+
+    few, many = tmp_path / "few", tmp_path / "many"
+    few.mkdir()
+    many.mkdir()
+    assert "paired_bars.png" in bench.write_plots(rows(bench.PAIRED_BARS_MAX_TASKS), few)
+    written = bench.write_plots(rows(bench.PAIRED_BARS_MAX_TASKS + 1), many)
+    assert sorted(written) == ["compute_hist.png", "paired_scatter.png", "time_cdf.png"]
+    assert sorted(p.name for p in many.iterdir()) == sorted(written)

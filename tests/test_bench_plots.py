@@ -6,10 +6,16 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from twosr_mpc.bench_plots import plot_compute_hist, plot_paired_bars, plot_time_cdf
+from twosr_mpc.bench_plots import (
+    plot_compute_hist,
+    plot_paired_bars,
+    plot_paired_scatter,
+    plot_time_cdf,
+)
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-PLOTS = [plot_time_cdf, plot_paired_bars, plot_compute_hist]
+PLOTS = [plot_time_cdf, plot_paired_bars, plot_paired_scatter, plot_compute_hist]
+PAIRED = [plot_paired_bars, plot_paired_scatter]
 
 
 def _rows() -> list[dict]:
@@ -80,10 +86,19 @@ def test_existing_file_kept_on_bad_input(plot, tmp_path):
     assert path.read_bytes() == b"old" and len(list(tmp_path.iterdir())) == 1
 
 
-def test_paired_bars_need_both_planners(tmp_path):
+@pytest.mark.parametrize("plot", PAIRED)
+def test_paired_plots_need_both_planners(plot, tmp_path):
     rows = [r for r in _rows() if r["planner"] == "mpc"]
     with pytest.raises(ValueError, match="no rows of planner 'greedy'"):
-        plot_paired_bars(rows, tmp_path / "x.png")
+        plot(rows, tmp_path / "x.png")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("plot", PAIRED)
+def test_paired_plots_need_a_common_seed(plot, tmp_path):
+    rows = [dict(r, seed=r["seed"] + (100 if r["planner"] == "greedy" else 0)) for r in _rows()]
+    with pytest.raises(ValueError, match="no task has a seed run by both"):
+        plot(rows, tmp_path / "x.png")
     assert list(tmp_path.iterdir()) == []
 
 

@@ -298,19 +298,27 @@ def run_bench(
 
 
 #: The pictures :func:`run_bench` writes beside the tables.
-PLOTS = {"time_cdf.png": "plot_time_cdf", "paired_bars.png": "plot_paired_bars",
-         "compute_hist.png": "plot_compute_hist"}
+PLOTS = {"time_cdf.png": "plot_time_cdf", "paired_scatter.png": "plot_paired_scatter",
+         "paired_bars.png": "plot_paired_bars", "compute_hist.png": "plot_compute_hist"}
+#: The paired bars are drawn only for sweeps of at most this many tasks (beyond, one bar pair
+#: per task makes a picture too wide to read; the paired scatter shows every task).
+PAIRED_BARS_MAX_TASKS = 40
+_PAIRED = ("plot_paired_bars", "plot_paired_scatter")
 
 
 def write_plots(rows: list[dict], out: Path) -> list[str]:
-    """Write the task-time CDF, the paired MPC/greedy bars (when both planners ran) and the
+    """Write the task-time CDF, the paired MPC/greedy scatter and, for at most
+    :data:`PAIRED_BARS_MAX_TASKS` tasks, bars (both only when both planners ran), and the
     compute histogram into ``out``; returns the files written."""
     from . import bench_plots
 
     planners = {r["planner"] for r in rows}
+    n_tasks = len({r["task"] for r in rows})
     written = []
     for fname, func in PLOTS.items():
-        if func == "plot_paired_bars" and not {"mpc", "greedy"} <= planners:
+        if func in _PAIRED and not {"mpc", "greedy"} <= planners:
+            continue
+        if func == "plot_paired_bars" and n_tasks > PAIRED_BARS_MAX_TASKS:
             continue
         try:
             getattr(bench_plots, func)(rows, out / fname)

@@ -1,4 +1,5 @@
-"""Pictures of a planner benchmark: task-time CDFs, paired task-time bars, compute histograms.
+"""Pictures of a planner benchmark: task-time CDFs, paired task times (bars for a few tasks, a
+scatter for many), compute histograms.
 
 The same discipline as :mod:`twosr_mpc.plotting`: no :mod:`matplotlib.pyplot`, no
 ``matplotlib.use``; each figure is a :class:`~matplotlib.figure.Figure` on an Agg canvas and the
@@ -28,7 +29,8 @@ from matplotlib.figure import Figure
 from .errors import TwosrError
 from .results import write_atomic
 
-__all__ = ["REQUIRED_KEYS", "plot_time_cdf", "plot_paired_bars", "plot_compute_hist"]
+__all__ = ["REQUIRED_KEYS", "plot_time_cdf", "plot_paired_bars", "plot_paired_scatter",
+           "plot_compute_hist"]
 
 #: The keys every row must have.
 REQUIRED_KEYS = ("task", "planner", "seed", "success", "task_time_s", "compute_p95_s")
@@ -112,6 +114,30 @@ def _save(fig: Figure, path: str | os.PathLike[str]) -> None:
     write_atomic(path, lambda fh: fig.savefig(fh, format="png"), binary=True)
 
 
+def _pairs(rows: list[Mapping[str, Any]], what: str
+           ) -> tuple[list[str], dict[tuple[str, str], dict[Any, Mapping[str, Any]]]]:
+    """The tasks run by both mpc and greedy with a common seed, in order of appearance, and the
+    runs by (task, planner) and seed; a TwosrError when there are none."""
+    pair = ("mpc", "greedy")
+    missing = [p for p in pair if not any(r["planner"] == p for r in rows)]
+    if missing:
+        raise _fail(what, f"no rows of planner {missing[0]!r} (need both mpc and greedy)")
+    by: dict[tuple[str, str], dict[Any, Mapping[str, Any]]] = {}
+    for r in rows:
+        if r["planner"] in pair:
+            by.setdefault((r["task"], r["planner"]), {})[r["seed"]] = r
+    tasks = [t for t in dict.fromkeys(r["task"] for r in rows)
+             if (t, "mpc") in by and (t, "greedy") in by
+             and set(by[t, "mpc"]) & set(by[t, "greedy"])]
+    if not tasks:
+        raise _fail(what, "no task has a seed run by both mpc and greedy")
+    return tasks, by
+
+
+def _common_seeds(by: dict[tuple[str, str], dict[Any, Mapping[str, Any]]], task: str) -> list:
+    return sorted(set(by[task, "mpc"]) & set(by[task, "greedy"]), key=repr)
+
+
 # --------------------------------------------------------------------------------------------
 
 
@@ -154,21 +180,8 @@ def plot_paired_bars(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[
     Needs rows of both the ``mpc`` and the ``greedy`` planner; other planners are ignored.
     """
     what = "paired task-time bars"
-    rows = _check_rows(rows, what)
+    tasks, by = _pairs(_check_rows(rows, what), what)
     pair = ("mpc", "greedy")
-    missing = [p for p in pair if not any(r["planner"] == p for r in rows)]
-    if missing:
-        raise _fail(what, f"no rows of planner {missing[0]!r} (need both mpc and greedy)")
-    by: dict[tuple[str, str], dict[Any, Mapping[str, Any]]] = {}
-    for r in rows:
-        if r["planner"] in pair:
-            by.setdefault((r["task"], r["planner"]), {})[r["seed"]] = r
-    tasks = [t for t in dict.fromkeys(r["task"] for r in rows)
-             if (t, "mpc") in by and (t, "greedy") in by
-             and set(by[t, "mpc"]) & set(by[t, "greedy"])]
-    if not tasks:
-        raise _fail(what, "no task has a seed run by both mpc and greedy")
-
     fig, ax = _new_figure((max(6.0, 0.7 * len(tasks) + 2.5), 5.0))
     width = 0.38
     x = np.arange(len(tasks))
@@ -177,8 +190,7 @@ def plot_paired_bars(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[
     for k, p in enumerate(pair):
         heights, fails = [], []
         for t in tasks:
-            seeds = sorted(set(by[t, "mpc"]) & set(by[t, "greedy"]), key=repr)
-            times = [_time(by[t, p][s]) for s in seeds]
+            times = [_time(by[t, p][s]) for s in _common_seeds(by, t)]
             ok = [v for v in times if math.isfinite(v)]
             heights.append(float(np.mean(ok)) if ok else 0.0)
             fails.append((len(times) - len(ok), len(times)))
@@ -201,6 +213,59 @@ def plot_paired_bars(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[
     ax.set_ylabel("task time (s), mean over paired seeds")
     ax.set_title("MPC vs greedy task time per task (paired by task and seed)", fontsize=11)
     ax.legend(loc="upper left", fontsize=9)
+    _save(fig, path)
+
+
+#: The saving drawn as a reference line in the paired scatter (the MPC issue's target).
+REFERENCE_SAVING = 0.15
+
+
+def plot_paired_scatter(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str]) -> None:
+    """Write the MPC's task time as a fraction of greedy's against greedy's task time, one point
+    per task and common seed (log x axis).
+
+    Below 1 the MPC was faster; a dashed line marks a saving of :data:`REFERENCE_SAVING`. A pair
+    in which a planner failed is drawn as a red cross on the top edge (the MPC failed) or the
+    bottom edge (only greedy failed; at greedy's axis end when both did) and counted in the
+    legend. Needs rows of both the ``mpc`` and the ``greedy`` planner; other planners are
+    ignored. Readable for hundreds of tasks, where :func:`plot_paired_bars` is not.
+    """
+    what = "paired task-time scatter"
+    tasks, by = _pairs(_check_rows(rows, what), what)
+    pts = [(_time(by[t, "greedy"][s]), _time(by[t, "mpc"][s]))
+           for t in tasks for s in _common_seeds(by, t)]
+    ok = np.array([pt for pt in pts if all(math.isfinite(v) and v > 0 for v in pt)]).reshape(-1, 2)
+    ratio = ok[:, 1] / ok[:, 0] if ok.size else np.zeros(0)
+    greedy_times = [g for g, _ in pts if math.isfinite(g) and g > 0]
+    x_lo = min(greedy_times) / 1.5 if greedy_times else 0.1
+    x_hi = max(greedy_times) * 1.5 if greedy_times else 10.0
+    y_top = max(1.1, float(ratio.max()) * 1.05) if ratio.size else 1.1
+    bad_x, bad_y = [], []
+    for g, m in pts:
+        if math.isfinite(g) and math.isfinite(m):
+            continue
+        bad_x.append(g if math.isfinite(g) and g > 0 else x_hi / 1.2)
+        bad_y.append(y_top if not math.isfinite(m) else 0.0)
+    fig, ax = _new_figure((8.0, 5.0))
+    ax.axhline(1.0, color="#555555", linewidth=1.0, label="equal time")
+    ax.axhline(1.0 - REFERENCE_SAVING, color="#555555", linewidth=1.0, linestyle="--",
+               label=f"MPC {REFERENCE_SAVING:.0%} shorter")
+    if ratio.size:
+        faster = int(np.sum(ratio < 1.0))
+        ax.scatter(ok[:, 0], ratio, s=18, color=PLANNER_COLORS["mpc"], alpha=0.75,
+                   edgecolor="#333333", linewidth=0.4,
+                   label=f"{ratio.size} pairs reached by both (MPC faster on {faster}, "
+                         f"mean saving {1.0 - float(ratio.mean()):.1%})")
+    if bad_x:
+        ax.scatter(bad_x, bad_y, marker="x", s=40, color="#b00000", clip_on=False,
+                   label=f"{len(bad_x)} pairs with a failed run (on the edge)")
+    ax.set_xscale("log")
+    ax.set_xlim(x_lo, x_hi)
+    ax.set_ylim(0.0, y_top)
+    ax.set_xlabel("greedy task time (s)")
+    ax.set_ylabel("MPC task time / greedy task time")
+    ax.set_title("MPC vs greedy, paired by task and seed", fontsize=11)
+    ax.legend(loc="lower left", fontsize=8)
     _save(fig, path)
 
 
