@@ -42,9 +42,10 @@ class GreedyOptions:
     """Tuning of the greedy planner.
 
     The defaults are the best found by ``benchmarks/tune_greedy.py`` for the greedy's own mean
-    task time through the thermal plant (gain 16 1/s, progress 0.1 1/s: 290.8 s mean over the
-    paper's tasks and three random ones, against 443.1 s for gain 2, progress 0.2), so that the
-    MPC is compared with the best greedy, not a straw man.
+    task time through the thermal plant (gain 32 1/s, progress 0.05 1/s: 310.9 s mean over the
+    paper's tasks and six random ones drawn like the uniform suite, against 319.0 s for the
+    previous defaults, gain 16 and progress 0.1, and 395.5 s for gain 4, progress 0.1), so that
+    the MPC is compared with the best greedy, not a straw man.
 
     Attributes
     ----------
@@ -59,9 +60,9 @@ class GreedyOptions:
         Planner calls after which it gives up with status ``"iteration_cap"``.
     """
 
-    gain_per_s: float = 16.0
+    gain_per_s: float = 32.0
     step_s: float = 0.02
-    min_progress_per_s: float = 0.1
+    min_progress_per_s: float = 0.05
     max_iterations: int = 50_000
 
     def __post_init__(self) -> None:
