@@ -17,7 +17,7 @@ import pytest
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
-from twosr_mpc.geometry import lus_overlap
+from twosr_mpc.geometry import self_collision
 from twosr_mpc.modes import curvature_limit
 from twosr_mpc.planners import MPCOptions
 from twosr_mpc.simulate import solve
@@ -46,9 +46,9 @@ def _cost(res) -> float:  # noqa: ANN001
 
 def _task(robot, start_pose, target_pose, k_start, k_target, reshape) -> Task:  # noqa: ANN001
     k_end = [k_target[j] if reshape[j] else k_start[j] for j in (0, 1)]
-    # a shape whose LUs would overlap is not a task (Task refuses it)
-    assume(not lus_overlap([*start_pose, *k_start], robot))
-    assume(not lus_overlap([*target_pose, *k_end], robot))
+    # a shape that runs the body into itself is not a task (Task refuses it)
+    assume(self_collision([*start_pose, *k_start], robot) is None)
+    assume(self_collision([*target_pose, *k_end], robot) is None)
     return Task.from_arrays("generated", [*start_pose, *k_start], [*target_pose, *k_end], robot)
 
 

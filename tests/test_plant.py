@@ -162,14 +162,11 @@ def test_run_rejects_bad_time_limit(robot):
         run(GreedyPlanner(robot), _short_task(robot), Plant(robot), max_time_s=float("nan"))
 
 
-@pytest.mark.parametrize("plant_kind", ["ideal", "thermal"])
-def test_a_bend_that_curls_the_lus_into_each_other_stops_with_lu_collision(robot, plant_kind):
-    """VSS1 bent ever further towards VSS2's curl: the blocks touch, the motion stops there and
-    the run ends with the fault; every state on the way is physical."""
-    from twosr_mpc.geometry import lus_overlap
+def _bend_vss1_until_fault(robot, plant_kind: str, q0: np.ndarray) -> list:
+    """Heat VSS1 (thermal plant) and bend it ever more negative by its own LU until the plant
+    reports a fault; the measurements of the bend."""
     from twosr_mpc.plant import IdealPlant
 
-    q0 = np.array([0.25, 0.25, 0.0, -30.0, -40.0])
     if plant_kind == "ideal":
         plant = IdealPlant(robot)
         plant.reset(q0, (1, 0))
@@ -178,11 +175,33 @@ def test_a_bend_that_curls_the_lus_into_each_other_stops_with_lu_collision(robot
         y = plant.reset(q0)
         while y.stiffness[0] != "soft":  # heat VSS1 until it is molten, wheels still
             y = plant.make_step(Command((1, 0), np.zeros(5)))
-    y = None
-    for _ in range(1500):
-        y = plant.make_step(Command((1, 0), np.array([-0.02, 0.0, 0.0, 0.0, 0.0])))
-        assert not lus_overlap(y.q, robot)
-        if y.fault is not None:
+    ys = []
+    for _ in range(2000):
+        ys.append(plant.make_step(Command((1, 0), np.array([-0.02, 0.0, 0.0, 0.0, 0.0]))))
+        if ys[-1].fault is not None:
             break
-    assert y is not None and y.fault == "lu_collision"
-    assert y.q[3] < -45.0  # it got close: the blocks touch near kappa1 = -48.6 1/m
+    return ys
+
+
+@pytest.mark.parametrize("plant_kind", ["ideal", "thermal"])
+def test_a_bend_that_curls_the_lus_into_each_other_stops_with_lu_collision(robot, plant_kind):
+    """VSS1 bent ever further towards VSS2's curl: the blocks touch, the motion stops there and
+    the run ends with the fault; every state on the way is physical."""
+    from twosr_mpc.geometry import lus_overlap
+
+    ys = _bend_vss1_until_fault(robot, plant_kind, np.array([0.25, 0.25, 0.0, -30.0, -40.0]))
+    assert not any(lus_overlap(y.q, robot) for y in ys)
+    assert ys[-1].fault == "lu_collision"
+    assert ys[-1].q[3] < -45.0  # it got close: the blocks touch near kappa1 = -48.6 1/m
+
+
+@pytest.mark.parametrize("plant_kind", ["ideal", "thermal"])
+def test_a_bend_that_curls_a_block_into_the_other_segment_stops(robot, plant_kind):
+    """VSS1 curled back over the middle link while VSS2 is nearly straight: the LU blocks stay
+    apart, but LU1 would sweep through segment 2; the motion stops where they touch."""
+    from twosr_mpc.geometry import lus_overlap, self_collision
+
+    ys = _bend_vss1_until_fault(robot, plant_kind, np.array([0.25, 0.25, 0.0, -60.0, -8.0]))
+    assert all(self_collision(y.q, robot) is None for y in ys)
+    assert ys[-1].fault == "lu_collision"
+    assert not lus_overlap(ys[-1].q, robot) and ys[-1].q[3] < -65.0

@@ -18,8 +18,10 @@ return a :class:`~twosr_mpc.planners.base.Measurement` one control period later.
 Faults end the task with a named status (``Measurement.fault``): ``"thermistor_fault"`` (a
 reading at or beyond its range), ``"heater_fault"`` (heating requested but the temperature does
 not rise), ``"transition_timeout"`` (a segment's transition overran its time limit),
-``"lu_collision"`` (a bend would curl the two LU blocks into each other: the motion is stopped
-where the blocks touch, in both plants).
+``"lu_collision"`` (a bend would curl an LU block into the other block, into the other half's
+segment or links, or the two segments across each other
+(:func:`~twosr_mpc.geometry.self_collision`): the motion is stopped where they touch, in both
+plants).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import numpy as np
 
 from .allocation import WheelAllocator
 from .errors import InputError, require_count, require_number
-from .geometry import lus_overlap
+from .geometry import self_collision
 from .kinematics import get_kinematics
 from .modes import RIGID, curvature_limit
 from .params import Robot
@@ -60,11 +62,11 @@ def _check_dt(dt_s: float) -> float:
 
 
 def _collides(robot: Robot, q: np.ndarray, q_next: np.ndarray) -> bool:
-    """Whether a step that changes the shape takes the LU blocks from apart into each other
+    """Whether a step that changes the shape takes the body from free into a self-collision
     (a step that keeps the curvatures cannot; only shape changes are checked)."""
     if np.array_equal(q[3:], q_next[3:]) or not np.all(np.isfinite(q_next)):
         return False
-    return lus_overlap(q_next, robot) and not lus_overlap(q, robot)
+    return self_collision(q_next, robot) is not None and self_collision(q, robot) is None
 
 
 class IdealPlant:

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError, InputError
-from .geometry import lus_overlap
+from .geometry import self_collision
 from .modes import as_q
 from .params import MAX_MAGNITUDE, Robot, Tolerances, load_toml, parse_toml
 
@@ -58,17 +58,23 @@ MAX_HEADING_RAD = 1.0e3
 
 def task_configuration(q: object, robot: Robot, what: str = "q") -> np.ndarray:
     """Validate a start or target configuration: 5 finite numbers, curvatures within 2 pi / l,
-    |x|, |y| <= :data:`MAX_POSITION_M` and |phi| <= :data:`MAX_HEADING_RAD`, and the two LU
-    blocks apart (:func:`~twosr_mpc.geometry.lus_overlap`)."""
+    |x|, |y| <= :data:`MAX_POSITION_M` and |phi| <= :data:`MAX_HEADING_RAD`, and no two parts
+    of the body through each other (:func:`~twosr_mpc.geometry.self_collision`: the LU blocks,
+    a block and the other half's segment or links, the two segments)."""
     arr = as_q(q, robot.geometry, what)
     for i, name, limit, unit in ((0, "x", MAX_POSITION_M, "m"), (1, "y", MAX_POSITION_M, "m"),
                                  (2, "phi", MAX_HEADING_RAD, "rad")):
         if abs(arr[i]) > limit:
             raise InputError(f"{what}: {name} = {arr[i]:g} {unit} is beyond its limit "
                              f"|{name}| <= {limit:g} {unit}")
-    if lus_overlap(arr, robot):
+    hit = self_collision(arr, robot)
+    if hit == "lu1/lu2":
         raise InputError(f"{what}: curvatures ({arr[3]:g}, {arr[4]:g}) 1/m make the two LUs "
                          "overlap")
+    if hit is not None:
+        a, b = hit.split("/")
+        raise InputError(f"{what}: curvatures ({arr[3]:g}, {arr[4]:g}) 1/m make {a} and {b} "
+                         "pass through each other")
     return arr
 
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, require_number
-from ..geometry import lus_overlap
+from ..geometry import self_collision
 from ..kinematics import get_kinematics
 from ..modes import RIGID, curvature_limit
 from ..params import Robot
@@ -296,8 +296,9 @@ class MPCPlanner:
 
     def _safe_first(self, q: np.ndarray) -> int | None:
         """The segment to bend first when bending one and then the other (each along its own
-        curvature, the other held) curls the LUs into each other in one order but not in the
-        other; ``None`` when both orders are free (or both collide: the plant will stop it)."""
+        curvature, the other held) runs the body into itself
+        (:func:`~twosr_mpc.geometry.self_collision`) in one order but not in the other;
+        ``None`` when both orders are free (or both collide: the plant will stop it)."""
         assert self._task is not None
         target = self._task.target_q
         free = []
@@ -306,7 +307,7 @@ class MPCPlanner:
             mid[3 + j] = target[3 + j]
             end = mid.copy()
             end[4 - j] = target[4 - j]
-            free.append(not any(lus_overlap(a + s * (b - a), self.robot)
+            free.append(not any(self_collision(a + s * (b - a), self.robot) is not None
                                 for a, b in ((q, mid), (mid, end))
                                 for s in np.linspace(0.0, 1.0, _COLLISION_SAMPLES)))
         return free.index(True) if free.count(True) == 1 else None
