@@ -205,3 +205,52 @@ def test_a_bend_that_curls_a_block_into_the_other_segment_stops(robot, plant_kin
     assert all(self_collision(y.q, robot) is None for y in ys)
     assert ys[-1].fault == "lu_collision"
     assert not lus_overlap(ys[-1].q, robot) and ys[-1].q[3] < -65.0
+
+
+#: A free shape with VSS1 bent beyond pi / l, the limit with both segments soft.
+BEYOND_BOTH_SOFT = (121.0, -17.9)
+
+
+def test_a_shape_beyond_the_both_soft_limit_does_not_jump(robot):
+    """Both soft, with VSS1 bent further than pi / l allows (it was bent alone): the curvatures
+    keep what they have instead of being clipped to the limit in one free step, and a motion
+    may not bend them further; one that bends back is free to."""
+    from twosr_mpc.geometry import self_collision
+    from twosr_mpc.modes import curvature_limit
+    from twosr_mpc.plant import IdealPlant
+
+    q0 = np.array([0.25, 0.25, 0.0, *BEYOND_BOTH_SOFT])
+    assert self_collision(q0, robot) is None
+    assert abs(q0[3]) > curvature_limit((1, 1), robot.geometry)
+    plant = IdealPlant(robot)
+    plant.reset(q0, (1, 1))
+    assert np.array_equal(plant.make_step(Command((1, 1), np.zeros(5))).q, q0)
+    for v in ([-0.02, 0, 0, 0, 0], [0.02, 0, 0, 0, 0], [0, 0.02, 0, 0, 0], [0, -0.02, 0, 0, 0]):
+        plant.reset(q0, (1, 1))
+        qs = np.array([plant.make_step(Command((1, 1), np.array(v, float))).q
+                       for _ in range(20)])
+        assert np.abs(qs[:, 3:]).max() <= np.abs(q0[3:]).max() + 1e-9, v
+    assert np.abs(qs[-1, 3]) < abs(q0[3]) - 0.5  # the last command bends VSS1 back
+
+
+def test_a_bend_lands_on_the_limit_with_a_consistent_pose(robot):
+    """A Case-2 bend (VSS2 bent by LU1, so the body moves too) run into 2 pi / l stops on it,
+    and pose and curvatures agree with a free step of the length actually used (no curvature
+    clipped under a pose that moved for the whole step)."""
+    from twosr_mpc.kinematics import get_kinematics
+    from twosr_mpc.modes import curvature_limit
+    from twosr_mpc.plant import IdealPlant
+
+    lim = curvature_limit((0, 1), robot.geometry)
+    q0 = np.array([0.25, 0.25, 0.0, 0.0, lim - 0.1])
+    plant = IdealPlant(robot)
+    plant.reset(q0, (0, 1))
+    v = np.array([0.05, 0.0, 0.0, 0.0, 0.0])
+    y = plant.make_step(Command((0, 1), v))
+    assert y.q[4] == pytest.approx(lim, abs=1e-6 * lim)
+    kin = get_kinematics(robot)
+    free = np.asarray(kin.step(q0, (0, 1), v, plant.dt_s)).ravel()
+    assert free[4] > lim  # the full step would have crossed it
+    _, used, hit = kin.step_to_limit(q0, (0, 1), v, plant.dt_s, lim)
+    assert hit and 0 < used < plant.dt_s
+    assert np.allclose(y.q, np.asarray(kin.step(q0, (0, 1), v, used)).ravel(), atol=1e-12)

@@ -33,7 +33,7 @@ import numpy as np
 from .allocation import WheelAllocator
 from .errors import InputError, require_count, require_number
 from .geometry import self_collision
-from .kinematics import get_kinematics
+from .kinematics import Kinematics, get_kinematics
 from .modes import RIGID, curvature_limit
 from .params import Robot
 from .planners.base import Command, Measurement
@@ -67,6 +67,20 @@ def _collides(robot: Robot, q: np.ndarray, q_next: np.ndarray) -> bool:
     if np.array_equal(q[3:], q_next[3:]) or not np.all(np.isfinite(q_next)):
         return False
     return self_collision(q_next, robot) is not None and self_collision(q, robot) is None
+
+
+def _move_step(kin: Kinematics, robot: Robot, q: np.ndarray, mode: tuple[int, int],
+               v: np.ndarray, dt_s: float) -> np.ndarray:
+    """One step of the motion in mode, stopped on the mode's curvature limit.
+
+    A step that would cross the limit is shortened to land on it (pose and curvatures stay
+    consistent: nothing is clipped). A shape already beyond the limit (bent in a one-soft mode
+    further than both soft allow, pi / l) keeps what it has: it may not grow, nor jump back.
+    """
+    if mode == RIGID:
+        return np.asarray(kin.step(q, mode, v, dt_s)).ravel()
+    bound = max(curvature_limit(mode, robot.geometry), float(np.max(np.abs(q[3:]))))
+    return kin.step_to_limit(q, mode, v, dt_s, bound)[0]
 
 
 class IdealPlant:
@@ -128,10 +142,7 @@ class IdealPlant:
         if self.saturated:
             v *= limit / peak
             omega *= limit / peak
-        q_next = np.asarray(self._kin.step(self.q, self.sigma, v, self.dt_s)).ravel()
-        if self.sigma != RIGID:
-            lim = curvature_limit(self.sigma, self.robot.geometry)
-            q_next[3:] = np.clip(q_next[3:], -lim, lim)
+        q_next = _move_step(self._kin, self.robot, self.q, self.sigma, v, self.dt_s)
         if _collides(self.robot, self.q, q_next):
             self.fault = "lu_collision"
         else:
@@ -317,10 +328,7 @@ class Plant:
         omega_eff[self._stalled] = 0.0
         v_act = np.zeros(5)
         v_act[cols] = np.linalg.pinv(vmat[:, cols]) @ omega_eff
-        q_next = np.asarray(self._kin.step(self.q, mode, v_act, self.dt_s)).ravel()
-        if mode != RIGID:
-            lim = curvature_limit(mode, self.robot.geometry)
-            q_next[3:] = np.clip(q_next[3:], -lim, lim)
+        q_next = _move_step(self._kin, self.robot, self.q, mode, v_act, self.dt_s)
         if _collides(self.robot, self.q, q_next):
             self.fault = "lu_collision"
         elif np.all(np.isfinite(q_next)):
