@@ -23,11 +23,10 @@ import statistics
 import numpy as np
 
 from twosr_mpc import load_robot
+from twosr_mpc.bench import SUITE_GROUPS
 from twosr_mpc.planners.drive import DriveOptions, MinTimeDrive
 from twosr_mpc.tasks import find_case
 
-GROUPS = (("paper", "paper-"), ("random", "random-"), ("uniform", "uniform-"),
-          ("scenarios", ("cylinder-", "cube-")))
 #: Steps of the fine minimum-time drive, and the length of its first step (s).
 FINE_STEPS = 200
 FIRST_STEP_S = 1e-3
@@ -48,7 +47,7 @@ def main() -> None:
             by.setdefault(r["task"], {})[r["planner"]] = r
     print("| tasks | segments reshaped | n | greedy mean (s) | MPC saving | ceiling |")
     print("|---|---|---|---|---|---|")
-    for name, prefix in GROUPS:
+    for name, prefix in SUITE_GROUPS:
         kinds: dict[int, list[tuple[float, float, float]]] = {}
         for task_name, pair in sorted(by.items()):
             if not task_name.startswith(prefix) or not {"mpc", "greedy"} <= set(pair):

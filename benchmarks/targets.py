@@ -14,8 +14,7 @@ import argparse
 import json
 import statistics
 
-GROUPS = (("paper", "paper-"), ("random", "random-"), ("uniform", "uniform-"),
-          ("scenarios", ("cylinder-", "cube-")))
+from twosr_mpc.bench import SUITE_GROUPS
 
 
 def main() -> None:
@@ -30,7 +29,7 @@ def main() -> None:
     print("| tasks | pairs | never slower | slower on | mean saving | switches never more | "
           "MPC success | median MPC / bound | worst p95 (ms) | worst wall (s) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for name, prefix in GROUPS:
+    for name, prefix in SUITE_GROUPS:
         group = [p for (task, *_), p in pairs.items() if task.startswith(prefix)
                  and "mpc" in p and "greedy" in p]
         if not group:

@@ -45,9 +45,15 @@ from .results import jsonable, write_atomic
 from .tasks import Task
 
 __all__ = ["BenchRun", "COLUMNS", "run_one", "run_bench", "summarise", "read_rows",
-           "stderr_progress", "progress_bar", "RUNS_JSONL", "RUNS_CSV", "SUMMARY_MD"]
+           "stderr_progress", "progress_bar", "RUNS_JSONL", "RUNS_CSV", "SUMMARY_MD",
+           "SUITE_GROUPS"]
 
 RUNS_JSONL, RUNS_CSV, SUMMARY_MD = "runs.jsonl", "runs.csv", "summary.md"
+
+#: The shipped suites by the prefixes of their task names (a row names its task, not its
+#: suite): (group name, prefix or tuple of prefixes for ``str.startswith``).
+SUITE_GROUPS = (("paper", "paper-"), ("random", "random-"), ("uniform", "uniform-"),
+                ("scenarios", ("cylinder-", "cube-")))
 
 #: The columns of a row, in the order of ``runs.csv``.
 COLUMNS = (

@@ -281,8 +281,10 @@ def _separated(a: np.ndarray, b: np.ndarray) -> bool:
 def lus_overlap(q: object, robot: Robot) -> bool:
     """Whether the two LU blocks overlap at q (the segments curled so far that the units would
     pass through each other: no such configuration is physical)."""
-    outline = robot_outline(q, robot, n_arc=2)
-    return not _separated(outline["lu1"][:4], outline["lu2"][:4])
+    qa = as_q(q)
+    g = robot.geometry
+    arcs = {j: _arc_body(float(qa[2 + j]), j, g, 2) for j in (1, 2)}  # the ends suffice
+    return _blocks_overlap(_block_frames(arcs, qa, g), g.block_side_m / 2.0)
 
 
 #: Points along each segment in the self-collision check (the chords of an arc curled to the
@@ -290,19 +292,17 @@ def lus_overlap(q: object, robot: Robot) -> bool:
 COLLISION_ARC_POINTS = 25
 
 
-def _block_frames(kappa1: float, kappa2: float,
+def _block_frames(arcs: dict[int, np.ndarray], q: np.ndarray,
                   geometry: Geometry) -> list[tuple[float, float, float]]:
-    """Centre (x, y) and angle of each LU block in {b0}, from the arcs' end frames."""
-    l_seg, l0 = geometry.segment_length_m, geometry.middle_link_m
+    """Centre (x, y) and angle of each LU block in {b0}, from the end of its segment's arc
+    (``arcs[j]``, from :func:`_arc_body`) and the end frame's angle."""
     out = []
-    for sign, kappa in ((-1.0, kappa1), (1.0, kappa2)):
-        a = kappa * l_seg
-        along = l_seg * float(np.sinc(a / math.pi))
-        across = l_seg * a * float(np.sinc(a / (2.0 * math.pi))) ** 2 / 2.0
-        th = sign * a
+    for j, sign in ((1, -1.0), (2, 1.0)):
+        end_x, end_y = arcs[j][-1]
+        th = sign * float(q[2 + j]) * geometry.segment_length_m
         reach = sign * (geometry.end_link_m + geometry.block_side_m / 2.0)
-        out.append((sign * (l0 / 2.0 + along) + reach * math.cos(th),
-                    across + reach * math.sin(th), th))
+        out.append((float(end_x) + reach * math.cos(th), float(end_y) + reach * math.sin(th),
+                    th))
     return out
 
 
@@ -346,6 +346,10 @@ def _block_corners(centre_angle: tuple[float, float, float], half: float) -> np.
     return square @ np.array([[c, s], [-s, c]]) + (cx, cy)
 
 
+def _blocks_overlap(blocks: list[tuple[float, float, float]], half: float) -> bool:
+    return not _separated(_block_corners(blocks[0], half), _block_corners(blocks[1], half))
+
+
 def self_collision(q: object, robot: Robot) -> str | None:
     """The first pair of body parts that pass through each other at q, or ``None``.
 
@@ -358,12 +362,11 @@ def self_collision(q: object, robot: Robot) -> str | None:
     """
     qa = as_q(q)
     g = robot.geometry
-    k1, k2 = float(qa[3]), float(qa[4])
-    blocks = _block_frames(k1, k2, g)
+    arcs = {j: _arc_body(float(qa[2 + j]), j, g, COLLISION_ARC_POINTS) for j in (1, 2)}
+    blocks = _block_frames(arcs, qa, g)
     half = g.block_side_m / 2.0
-    if not _separated(_block_corners(blocks[0], half), _block_corners(blocks[1], half)):
+    if _blocks_overlap(blocks, half):
         return "lu1/lu2"
-    arcs = {j: _arc_body(k, j, g, COLLISION_ARC_POINTS) for j, k in ((1, k1), (2, k2))}
     half_link = g.middle_link_m / 2.0
     names, starts, ends = [], [], []
     for j in (1, 2):

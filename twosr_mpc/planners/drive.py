@@ -45,7 +45,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError, require_number
+from ..errors import InputError, require_count, require_number
 from ..kinematics import check_model, jacobian_sym
 from ..modes import RIGID, as_q
 from ..params import Robot
@@ -79,10 +79,9 @@ class DriveOptions:
     max_iter : int
         ipopt iteration limit per solve.
     max_cpu_s : float
-        ipopt CPU-time limit per solve (s); a solve that hits it is rejected. A guard against a
-        solve that hangs, ten times the 50 ms budget of a control step, not a tuning knob: the
-        iteration limit is what bounds a solve, and it does not depend on the machine's load,
-        so results are reproducible (a tighter CPU limit makes them vary with the load).
+        ipopt CPU-time limit per solve (s); a solve that hits it is rejected. Only a guard
+        against a hang, as ``MotionOptions.max_cpu_s`` (see there): the iteration limit bounds
+        a solve.
     """
 
     horizon: int = 20
@@ -94,11 +93,8 @@ class DriveOptions:
     max_cpu_s: float = 0.5
 
     def __post_init__(self) -> None:
-        for name, least in (("horizon", 2), ("max_iter", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < least:
-                raise InputError(f"drive option {name} must be an integer >= {least}, "
-                                 f"got {value!r}")
+        require_count(self.horizon, "drive option horizon", minimum=2)
+        require_count(self.max_iter, "drive option max_iter", minimum=1)
         for name in ("min_time_s", "max_time_s", "max_cpu_s"):
             require_number(getattr(self, name), f"drive option {name}")
         require_number(self.input_weight, "drive option input_weight", strict=False)

@@ -49,7 +49,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, require_count
 from ..kinematics import check_model, get_kinematics, jacobian_sym
 from ..modes import RIGID, as_q, as_sigma, curvature_limit
 from ..params import Robot
@@ -224,12 +224,8 @@ class MotionOptions:
     ipopt_options: tuple[tuple[str, Any], ...] | dict[str, Any] = ()
 
     def __post_init__(self) -> None:
-        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or self.horizon < 1:
-            raise InputError(f"motion option horizon must be an integer >= 1, got {self.horizon!r}")
-        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or (
-                self.max_iter < 1):
-            raise InputError(f"motion option max_iter must be an integer >= 1, "
-                             f"got {self.max_iter!r}")
+        require_count(self.horizon, "motion option horizon", minimum=1)
+        require_count(self.max_iter, "motion option max_iter", minimum=1)
         for name in ("step_s", "max_cpu_s", "fallback_gain_per_s"):
             _positive(name, getattr(self, name))
         if self.shift_s is not None:
