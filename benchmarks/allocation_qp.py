@@ -31,9 +31,9 @@ import numpy as np
 import osqp
 
 from twosr_mpc import load_robot
-from twosr_mpc.allocation import WheelAllocator, default_weights, uniform_scaling
-from twosr_mpc.modes import MODES, RIGID
-from twosr_mpc.wheels import configuration_matrix
+from twosr_mpc.model.modes import MODES, RIGID
+from twosr_mpc.model.wheels import configuration_matrix
+from twosr_mpc.plants.allocation import WheelAllocator, default_weights, uniform_scaling
 
 #: Two errors closer than this (rad/s) count as equal.
 TIE_TOL = 1e-6

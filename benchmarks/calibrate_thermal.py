@@ -4,7 +4,7 @@ The ``[thermal]`` section of the robot file holds the results (they are not comp
 time); this script reproduces them from the other parameters:
 
 1. Design of the cascaded PI at the soft hold point (metal at the soft set-point, molten), with
-   python-control (``twosr_mpc.thermal.loop_margins``):
+   python-control (``twosr_mpc.analysis.margins.loop_margins``):
 
    * inner loop: integral time = driver_time_constant_s (the PI zero cancels the driver lag), and
      Kp so that the closed loop has the time constant ``INNER_TAU_S``;
@@ -15,7 +15,7 @@ time); this script reproduces them from the other parameters:
    the paper's 4.9 V / 0.9 A circuit resistance inside the segment) and
    ``metal_ambient_conductance_w_k`` (the heat loss), so that the simulated melt from 22 °C and
    solidification from 65 °C take the paper's ``melt_time_s`` and ``solidify_time_s``
-   (scipy.optimize.least_squares on ``twosr_mpc.thermal.transition_times``).
+   (scipy.optimize.least_squares on ``twosr_mpc.model.thermal.transition_times``).
 
 Design and calibration depend on each other a little (the operating point moves with the
 parameters), so the two are repeated until the values settle. The file's gains are these,
@@ -34,12 +34,8 @@ import numpy as np
 from scipy.optimize import brentq, least_squares
 
 from twosr_mpc import Robot, load_robot
-from twosr_mpc.thermal import (
-    _operating_point,
-    loop_margins,
-    segment_constants,
-    transition_times,
-)
+from twosr_mpc.analysis.margins import loop_margins
+from twosr_mpc.model.thermal import _operating_point, segment_constants, transition_times
 
 INNER_TAU_S = 0.02
 OUTER_TI_S = 10.0
@@ -83,7 +79,7 @@ def calibrate(robot: Robot) -> Robot:
     """Fit coil_resistance_ohm and metal_ambient_conductance_w_k to the paper's two times."""
     th = robot.thermal
 
-    def residual(x):  # noqa: ANN001, ANN202
+    def residual(x):
         trial = with_thermal(robot, coil_resistance_ohm=float(x[0]),
                              metal_ambient_conductance_w_k=float(x[1]))
         t = transition_times(trial, START_C)

@@ -3,11 +3,11 @@
 Measured, each as calls per second (median over repeats, each repeat timing many calls with
 ``time.perf_counter``):
 
-* ``casadi public``   -- :func:`twosr_mpc.kinematics.jacobian` (input validation included);
+* ``casadi public``   -- :func:`twosr_mpc.model.kinematics.jacobian` (input validation included);
 * ``casadi raw``      -- the cached CasADi Function ``get_kinematics(robot, model).J`` called
   on arguments already converted to ``casadi.DM`` (output left as DM): the Function alone;
-* ``numpy reference`` -- :func:`twosr_mpc.reference.jacobian` (plain numpy, analytic);
-* ``casadi batch``    -- :func:`twosr_mpc.kinematics.jacobian_batch` over ``--batch`` points,
+* ``numpy reference`` -- :func:`twosr_mpc.testing.reference.jacobian` (plain numpy, analytic);
+* ``casadi batch``    -- :func:`twosr_mpc.model.kinematics.jacobian_batch` over ``--batch`` points,
   reported per configuration.
 
 Ratios are time ratios computed from the medians of the same run: numpy-single / casadi-single
@@ -35,8 +35,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from twosr_mpc import kinematics, load_robot, reference
-from twosr_mpc.modes import MODES
+from twosr_mpc import load_robot
+from twosr_mpc.model import kinematics
+from twosr_mpc.model.modes import MODES
+from twosr_mpc.testing import reference
 
 SEED = 12345
 

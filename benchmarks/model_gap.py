@@ -20,8 +20,8 @@ import json
 import numpy as np
 
 from twosr_mpc import load_robot
-from twosr_mpc.geometry import wheel_positions
-from twosr_mpc.kinematics import LEVERS, jacobian, simulate
+from twosr_mpc.model.geometry import wheel_positions
+from twosr_mpc.model.kinematics import LEVERS, jacobian, simulate
 
 SPEED_M_S = 0.01
 BEND_RAD = 1.0

@@ -1,4 +1,5 @@
-"""The motion layer's NLP (twosr_mpc.planners.motion): solve time, warm against cold, per mode.
+"""The motion layer's NLP (twosr_mpc.controllers.mpc.motion): solve time, warm against cold, per
+mode.
 
 For each model, each stiffness mode and each column set the upper layer can ask for, seeded random
 episodes: a start (curvatures in +-KAPPA_START 1/m, heading in +-0.5 rad) and a goal offset from it
@@ -26,9 +27,9 @@ import casadi as ca
 import numpy as np
 
 from twosr_mpc import load_robot
-from twosr_mpc.kinematics import MODELS, get_kinematics
-from twosr_mpc.modes import RIGID, mode_name
-from twosr_mpc.planners.motion import HESSIANS, MotionOptions, MotionPlanner
+from twosr_mpc.controllers.mpc.motion import HESSIANS, MotionOptions, MotionPlanner
+from twosr_mpc.model.kinematics import MODELS, get_kinematics
+from twosr_mpc.model.modes import RIGID, mode_name
 
 #: Every (mode, columns) the upper layer can use.
 KEYS = (

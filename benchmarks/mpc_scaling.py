@@ -20,16 +20,12 @@ import time
 import numpy as np
 
 from twosr_mpc import load_robot
-from twosr_mpc.modes import RIGID
-from twosr_mpc.planners.drive import DriveOptions, MinTimeDrive
-from twosr_mpc.planners.motion import MotionOptions, MotionPlanner
-from twosr_mpc.planners.schedule import (
-    ScheduleSolver,
-    enumerate_modes,
-    mode_sequences,
-    random_problem,
-)
-from twosr_mpc.wheels import wheel_functions
+from twosr_mpc.controllers.mpc.drive import DriveOptions, MinTimeDrive
+from twosr_mpc.controllers.mpc.motion import MotionOptions, MotionPlanner
+from twosr_mpc.controllers.mpc.schedule import ScheduleSolver
+from twosr_mpc.model.modes import RIGID
+from twosr_mpc.model.wheels import wheel_functions
+from twosr_mpc.testing.schedules import enumerate_modes, mode_sequences, random_problem
 
 #: Random mode-layer problems timed per K, and how many of them the enumeration also solves.
 N_PROBLEMS = 60

@@ -6,10 +6,11 @@ Per kind of task (how many segments are to be reshaped: 0, 1 or 2) and group (th
 random suite, the scenarios): greedy's mean task time, the MPC's mean saving against it, and the
 *ceiling*, the mean saving of a planner that took the least possible time on every task:
 
-* a task that reshapes a segment: the proven lower bound of :mod:`twosr_mpc.bounds` (no planner
+* a task that reshapes a segment: the proven lower bound of :mod:`twosr_mpc.analysis.bounds` (no
+planner
   through the thermal plant can beat it, so this ceiling is itself an upper bound);
 * a rigid-only drive, whose proven bound (wheel-speed limits alone) is loose: the optimum of the
-  minimum-time drive NLP on a fine grid (:class:`~twosr_mpc.planners.drive.MinTimeDrive` with
+  minimum-time drive NLP on a fine grid (:class:`~twosr_mpc.controllers.mpc.drive.MinTimeDrive` with
   200 steps, the whole tolerance as the goal ball, from rest, a first step of 1 ms): a numerical
   optimum of the plant's own limits, not a proof, so this part of the ceiling is an estimate.
 """
@@ -23,9 +24,9 @@ import statistics
 import numpy as np
 
 from twosr_mpc import load_robot
-from twosr_mpc.bench import SUITE_GROUPS
-from twosr_mpc.planners.drive import DriveOptions, MinTimeDrive
-from twosr_mpc.tasks import find_case
+from twosr_mpc.analysis.bench import SUITE_GROUPS
+from twosr_mpc.config.suites import find_case
+from twosr_mpc.controllers.mpc.drive import DriveOptions, MinTimeDrive
 
 #: Steps of the fine minimum-time drive, and the length of its first step (s).
 FINE_STEPS = 200

@@ -14,7 +14,7 @@ import argparse
 import json
 import statistics
 
-from twosr_mpc.bench import SUITE_GROUPS
+from twosr_mpc.analysis.bench import SUITE_GROUPS
 
 
 def main() -> None:

@@ -1,9 +1,9 @@
 """Tune the greedy baseline for its own best task time through the thermal plant.
 
-A grid search over :class:`twosr_mpc.planners.GreedyOptions` (``gain_per_s``,
+A grid search over :class:`twosr_mpc.controllers.GreedyOptions` (``gain_per_s``,
 ``min_progress_per_s`` and optionally ``step_s``): every setting runs the paper's five tasks (and
 optionally a seeded set of random tasks, drawn like the shipped suite "uniform":
-:func:`twosr_mpc.tasks.random_tasks` with ``mix="uniform"``, start and target anywhere in the
+:func:`twosr_mpc.config.tasks.random_tasks` with ``mix="uniform"``, start and target anywhere in the
 paper's workspace) through the thermal plant with the exact model. The best
 setting is the one with the smallest mean task time among those that reach every task (failing
 that, the most successes). Runs are spread over a :class:`concurrent.futures.ProcessPoolExecutor`.
@@ -17,8 +17,8 @@ timed test.
 
 Printed: a Markdown table of the grid (successes, mean task time, mean stiffness switches, the
 task times) under a row with each task's lower bound
-(:func:`twosr_mpc.bounds.task_time_lower_bound`), the best setting and the default's figures for
-comparison; ``--json FILE`` writes every run.
+(:func:`twosr_mpc.analysis.bounds.task_time_lower_bound`), the best setting and the default's
+figures for comparison; ``--json FILE`` writes every run.
 
 Usage::
 
@@ -38,12 +38,13 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from twosr_mpc import load_robot
-from twosr_mpc.bounds import task_time_lower_bound
-from twosr_mpc.planners import GreedyOptions, GreedyPlanner
-from twosr_mpc.plant import Plant
-from twosr_mpc.results import write_json
-from twosr_mpc.simulate import run
-from twosr_mpc.tasks import default_suites, random_tasks
+from twosr_mpc.analysis.bounds import task_time_lower_bound
+from twosr_mpc.config.random_tasks import random_tasks
+from twosr_mpc.config.suites import default_suites
+from twosr_mpc.controllers import GreedyOptions, GreedyPlanner
+from twosr_mpc.fileio import write_json
+from twosr_mpc.loop.simulator import run
+from twosr_mpc.plants.thermal import ThermalPlant
 
 DEFAULT_GAINS = (1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
 DEFAULT_MIN_PROGRESS = (0.05, 0.1, 0.2, 0.5, 1.0, 2.0)
@@ -67,7 +68,7 @@ def run_one(job: tuple) -> dict:
     options = GreedyOptions(gain_per_s=gain, step_s=step_s, min_progress_per_s=min_progress)
     planner = GreedyPlanner(robot, MODEL, options)
     t0 = time.perf_counter()
-    res = run(planner, task, Plant(robot, MODEL), max_time_s)
+    res = run(planner, task, ThermalPlant(robot, MODEL), max_time_s)
     return {
         "gain_per_s": gain,
         "min_progress_per_s": min_progress,

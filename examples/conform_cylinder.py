@@ -25,11 +25,12 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 import twosr_mpc
-from twosr_mpc.animation import animate
-from twosr_mpc.geometry import robot_outline
-from twosr_mpc.plotting import draw_robot, draw_trajectory
-from twosr_mpc.simulate import RunResult, solve
-from twosr_mpc.tasks import find_case
+from twosr_mpc.config.suites import find_case
+from twosr_mpc.loop.result import RunResult
+from twosr_mpc.model.geometry import robot_outline
+from twosr_mpc.simulate import solve
+from twosr_mpc.viz.animation import animate
+from twosr_mpc.viz.plotting import draw_robot, draw_trajectory
 
 MM = 1000.0
 CYLINDER_STYLE = {"facecolor": "#d9d9d9", "edgecolor": "#606060", "linewidth": 1.5,
@@ -88,7 +89,7 @@ def main(out_dir: str | Path = "out", case: str = "cylinder-vss1-r30",
     arc = robot_outline(run.q[-1], robot)[f"segment{j + 1}"]
     gap_m = float(np.max(np.abs(np.hypot(*(arc - centre).T) - radius)))
 
-    def draw_cylinder(ax, *_):  # noqa: ANN001, ANN002, ANN202 - an animate() overlay
+    def draw_cylinder(ax, *_):
         return [ax.add_patch(Circle(tuple(centre * MM), radius * MM, **CYLINDER_STYLE))]
 
     fig = Figure(figsize=(13.0, 6.5), layout="constrained")

@@ -26,11 +26,13 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
 import twosr_mpc
-from twosr_mpc.animation import animate
-from twosr_mpc.geometry import robot_outline
-from twosr_mpc.plotting import draw_trajectory
-from twosr_mpc.simulate import RunResult, solve
-from twosr_mpc.tasks import Task, find_case
+from twosr_mpc.config.suites import find_case
+from twosr_mpc.config.tasks import Task
+from twosr_mpc.loop.result import RunResult
+from twosr_mpc.model.geometry import robot_outline
+from twosr_mpc.simulate import solve
+from twosr_mpc.viz.animation import animate
+from twosr_mpc.viz.plotting import draw_trajectory
 
 MM = 1000.0
 CUBE_SIDE_M = 0.040
@@ -107,11 +109,11 @@ def main(out_dir: str | Path = "out", max_frames: int = 80
     runs = {"grasp": grasp, "carry": carry}
     held_at, gap_m = grip(grasp.q[-1], robot)
 
-    def cube_while_grasping(ax, *_):  # noqa: ANN001, ANN002, ANN202 - an animate() overlay
+    def cube_while_grasping(ax, *_):
         # the cube stands still where the closed LUs will hold it
         return [ax.add_patch(Polygon(cube_corners(grasp.q[-1], held_at) * MM, **CUBE_STYLE))]
 
-    def cube_while_carrying(ax, _t, q):  # noqa: ANN001, ANN202 - an animate() overlay
+    def cube_while_carrying(ax, _t, q):
         return [ax.add_patch(Polygon(cube_corners(q, held_at) * MM, **CUBE_STYLE))]
 
     fig = Figure(figsize=(13.0, 7.0), layout="constrained")

@@ -21,10 +21,11 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 import twosr_mpc
-from twosr_mpc.plant import PlantOptions
-from twosr_mpc.plotting import draw_robot
-from twosr_mpc.simulate import RunResult, solve
-from twosr_mpc.tasks import find_case
+from twosr_mpc.config.suites import find_case
+from twosr_mpc.loop.result import RunResult
+from twosr_mpc.plants.thermal import PlantOptions
+from twosr_mpc.simulate import solve
+from twosr_mpc.viz.plotting import draw_robot
 
 MM = 1000.0
 SLIP = 0.1
@@ -56,7 +57,7 @@ def main(out_dir: str | Path = "out", case: str = "paper-1", seeds: Sequence[int
     paths : list of Path
         The figure written.
     runs : dict
-        The :class:`~twosr_mpc.simulate.RunResult` of every seed.
+        The :class:`~twosr_mpc.loop.result.RunResult` of every seed.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

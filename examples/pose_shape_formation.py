@@ -22,10 +22,11 @@ import numpy as np
 from matplotlib.figure import Figure
 
 import twosr_mpc
-from twosr_mpc.animation import DEFAULT_MAX_FRAMES, animate
-from twosr_mpc.plotting import MODE_COLORS, draw_trajectory
-from twosr_mpc.simulate import RunResult, solve
-from twosr_mpc.tasks import find_case
+from twosr_mpc.config.suites import find_case
+from twosr_mpc.loop.result import RunResult
+from twosr_mpc.simulate import solve
+from twosr_mpc.viz.animation import DEFAULT_MAX_FRAMES, animate
+from twosr_mpc.viz.plotting import MODE_COLORS, draw_trajectory
 
 PLANNERS = ("mpc", "greedy")
 SNAPSHOTS = 5
@@ -33,7 +34,7 @@ SNAPSHOTS = 5
 SEGMENT_COLORS = (MODE_COLORS[(1, 0)], MODE_COLORS[(0, 1)])
 
 
-def _timeline(ax, runs: dict[str, RunResult]) -> None:  # noqa: ANN001 - matplotlib Axes
+def _timeline(ax, runs: dict[str, RunResult]) -> None:
     """One row per planner and segment: a bar wherever the segment was not rigid."""
     labels = []
     for row, (planner, res) in enumerate(runs.items()):
@@ -73,7 +74,7 @@ def main(out_dir: str | Path = "out", case: str = "paper-3",
     paths : list of Path
         The figure and the animation written.
     runs : dict
-        The two :class:`~twosr_mpc.simulate.RunResult` by planner name.
+        The two :class:`~twosr_mpc.loop.result.RunResult` by planner name.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

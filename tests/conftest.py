@@ -18,8 +18,8 @@ def robot() -> twosr_mpc.Robot:
 def greedy_paper_result(name: str):
     """The greedy planner's closed-loop run of a paper task through the thermal plant, computed
     once per session (several test modules compare against it)."""
+    from twosr_mpc.config.suites import find_case
     from twosr_mpc.simulate import solve
-    from twosr_mpc.tasks import find_case
 
     robot = twosr_mpc.load_robot()
     return solve(find_case(name, robot), robot, "greedy")

@@ -3,7 +3,7 @@
 derivatives against them, the FD of the reference geometry and the filter that keeps
 configurations away from the kink of the exact model's lever bound.
 
-The finite differences are taken of :mod:`twosr_mpc.reference` (plain numpy), never of the
+The finite differences are taken of :mod:`twosr_mpc.testing.reference` (plain numpy), never of the
 package's CasADi code, so that they check it independently.
 """
 
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from twosr_mpc import reference
-from twosr_mpc.params import Robot
+from twosr_mpc.config.params import Robot
+from twosr_mpc.testing import reference
 
 #: Central-difference steps. Pose coordinates (m, rad): the wheel positions' third derivatives by
 #: x, y, phi are at most ~0.2 m, so the truncation error h^2/6 * 0.2 is ~3e-12 at 1e-5 while the

@@ -11,16 +11,16 @@ import osqp
 import pytest
 from scipy.optimize import linprog, minimize
 
-from twosr_mpc.allocation import (
+from twosr_mpc.errors import InputError
+from twosr_mpc.model.modes import MODES, RIGID
+from twosr_mpc.model.wheels import configuration_matrix
+from twosr_mpc.plants.allocation import (
     CONSTRAINT_TOL_RAD_S,
     Allocation,
     WheelAllocator,
     default_weights,
     uniform_scaling,
 )
-from twosr_mpc.errors import InputError
-from twosr_mpc.modes import MODES, RIGID
-from twosr_mpc.wheels import configuration_matrix
 
 DT_S = 0.02
 #: Slack on the hard speed limit in the assertions (floating-point rounding only).

@@ -1,4 +1,4 @@
-"""Tests of twosr_mpc.animation: frame counts and sizes of written GIFs, and bad input."""
+"""Tests of twosr_mpc.viz.animation: frame counts and sizes of written GIFs, and bad input."""
 
 from __future__ import annotations
 
@@ -13,10 +13,11 @@ from matplotlib.animation import PillowWriter, writers
 from matplotlib.patches import Circle
 from PIL import Image, ImageSequence
 
-from twosr_mpc import ConfigError, InputError, animation
-from twosr_mpc.animation import AnimationInfo, animate, frame_times, load_result
+from twosr_mpc import ConfigError, InputError
+from twosr_mpc.config.suites import find_case
 from twosr_mpc.simulate import solve
-from twosr_mpc.tasks import find_case
+from twosr_mpc.viz import animation
+from twosr_mpc.viz.animation import AnimationInfo, animate, frame_times, load_result
 
 SMALL = (320, 240)  # small frames keep the tests fast
 DURATION_S = 100.0

@@ -11,9 +11,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-import twosr_mpc.bench as bench
-from twosr_mpc.bench import COLUMNS, BenchRun, run_bench, summarise
-from twosr_mpc.tasks import load_suite
+import twosr_mpc.analysis.bench as bench
+from twosr_mpc.analysis.bench import COLUMNS, BenchRun, run_bench, summarise
+from twosr_mpc.config.suites import load_suite
 
 TINY_SUITE = """\
 name = "tiny"
@@ -211,7 +211,7 @@ def test_dask_without_the_extra_is_a_clear_error(cli, tmp_path, monkeypatch):
 
 
 def test_progress_bar_on_stderr(capsys):
-    from twosr_mpc.bench import BAR_WIDTH, progress_bar, stderr_progress
+    from twosr_mpc.analysis.bench import BAR_WIDTH, progress_bar, stderr_progress
 
     assert progress_bar(0, 4) == "|" + "-" * BAR_WIDTH + "|   0%"
     assert progress_bar(4, 4) == "|" + "#" * BAR_WIDTH + "| 100%"

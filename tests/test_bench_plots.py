@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from twosr_mpc.bench_plots import (
+from twosr_mpc.viz.bench_plots import (
     plot_compute_hist,
     plot_paired_bars,
     plot_paired_scatter,

@@ -1,5 +1,5 @@
-"""The task-time lower bound (twosr_mpc.bounds): its size, its validity against the greedy planner
-and against other heating histories, and its building blocks."""
+"""The task-time lower bound (twosr_mpc.analysis.bounds): its size, its validity against the greedy
+planner and against other heating histories, and its building blocks."""
 
 from __future__ import annotations
 
@@ -10,12 +10,15 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import pytest
 
-from twosr_mpc import InputError, bounds
-from twosr_mpc.kinematics import jacobian_batch
+from twosr_mpc import InputError
+from twosr_mpc.analysis import bounds
+from twosr_mpc.config.params import CONTROL_PERIOD_S
+from twosr_mpc.config.suites import default_suites
+from twosr_mpc.config.tasks import Task
+from twosr_mpc.model.kinematics import jacobian_batch
+from twosr_mpc.model.thermal import FibreThermal
+from twosr_mpc.model.wheels import configuration_matrix
 from twosr_mpc.simulate import solve
-from twosr_mpc.tasks import Task, default_suites
-from twosr_mpc.thermal import CONTROL_PERIOD_S, FibreThermal
-from twosr_mpc.wheels import configuration_matrix
 
 #: The thermal bound of a short reshape on the prototype: melt (~100 s) plus solidify (~85 s).
 RESHAPE_BOUND_RANGE_S = (180.0, 200.0)

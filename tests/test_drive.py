@@ -9,15 +9,16 @@ import numpy as np
 import pytest
 
 from twosr_mpc import InputError
-from twosr_mpc.bounds import rigid_speed_limits
-from twosr_mpc.kinematics import get_kinematics
-from twosr_mpc.modes import RIGID
-from twosr_mpc.planners import MPCOptions, MPCPlanner
-from twosr_mpc.planners.drive import DriveOptions, MinTimeDrive
-from twosr_mpc.plant import Plant
-from twosr_mpc.simulate import run, solve
-from twosr_mpc.tasks import find_case
-from twosr_mpc.wheels import wheel_functions
+from twosr_mpc.analysis.bounds import rigid_speed_limits
+from twosr_mpc.config.suites import find_case
+from twosr_mpc.controllers import MPCOptions, MPCPlanner
+from twosr_mpc.controllers.mpc.drive import DriveOptions, MinTimeDrive
+from twosr_mpc.loop.simulator import run
+from twosr_mpc.model.kinematics import get_kinematics
+from twosr_mpc.model.modes import RIGID
+from twosr_mpc.model.wheels import wheel_functions
+from twosr_mpc.plants.thermal import ThermalPlant
+from twosr_mpc.simulate import solve
 
 #: The control period the plans hold their first input for (the plant's step).
 HOLD_S = 0.02
@@ -156,7 +157,7 @@ def test_mpc_falls_back_to_tracking_when_the_drive_fails(robot):
         raise RuntimeError("injected")
 
     planner.drive.solver_wrapper = fail
-    res = run(planner, find_case("random-033", robot), Plant(robot))
+    res = run(planner, find_case("random-033", robot), ThermalPlant(robot))
     assert res.success, res.status
     assert planner.drive.last_stats["rejected"].endswith("injected")
 
@@ -169,7 +170,8 @@ def test_mpc_rigid_drive_not_slower_than_greedy(robot, name):
     greedy = solve(task, robot, "greedy")
     assert mpc.success and greedy.success
     assert mpc.task_time_s <= greedy.task_time_s + TIME_SLACK_S
-    off = run(MPCPlanner(robot, options=MPCOptions(min_time_drive=False)), task, Plant(robot))
+    off = run(MPCPlanner(robot, options=MPCOptions(min_time_drive=False)), task,
+              ThermalPlant(robot))
     assert mpc.task_time_s < off.task_time_s
 
 

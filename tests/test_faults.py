@@ -9,11 +9,13 @@ import json
 import numpy as np
 import pytest
 
-from twosr_mpc.planners import MPCPlanner
-from twosr_mpc.plant import FaultSpec, Plant, PlantOptions
-from twosr_mpc.simulate import run, solve
-from twosr_mpc.tasks import Task
-from twosr_mpc.watchdog import ProgressWatchdog, WatchdogOptions
+from twosr_mpc.config.tasks import Task
+from twosr_mpc.controllers import MPCPlanner
+from twosr_mpc.loop.simulator import run
+from twosr_mpc.loop.watchdog import ProgressWatchdog, WatchdogOptions
+from twosr_mpc.plants.faults import FaultSpec
+from twosr_mpc.plants.thermal import PlantOptions, ThermalPlant
+from twosr_mpc.simulate import solve
 
 #: Simulated-time caps of the runs (s): a bend needs ~190 s, a drive ~1 s.
 BEND_MAX_S = 600.0
@@ -34,7 +36,7 @@ def drive(robot) -> Task:
                             robot)
 
 
-def _kept(res) -> None:  # noqa: ANN001
+def _kept(res) -> None:
     assert len(res.t) > 1 and len(res.q) == len(res.t)
     for arr in (res.q, res.v, res.wheel_speed_rad_s):
         assert np.all(np.isfinite(arr))
@@ -94,10 +96,10 @@ def test_every_solver_returning_garbage_still_finishes(robot, bend):
     planner = MPCPlanner(robot)
 
     class Garbage:
-        def solve(self, problem):  # noqa: ANN001, ANN201
+        def solve(self, problem):
             return None
 
-    def nan_solver(solver, args):  # noqa: ANN001, ANN202
+    def nan_solver(solver, args):
         out = solver(**args)
         out["x"] = out["x"] * np.nan
         return out
@@ -105,7 +107,7 @@ def test_every_solver_returning_garbage_still_finishes(robot, bend):
     planner.scheduler = Garbage()
     planner.drive.solver_wrapper = nan_solver
     planner.motion.solver_wrapper = nan_solver
-    res = run(planner, bend, Plant(robot), max_time_s=BEND_MAX_S)
+    res = run(planner, bend, ThermalPlant(robot), max_time_s=BEND_MAX_S)
     assert res.success, res.status
     assert set(res.planner_status) == {"greedy"}
     _kept(res)

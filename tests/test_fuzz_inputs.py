@@ -27,12 +27,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from twosr_mpc import load_robot
-from twosr_mpc.kinematics import MAX_INTEGRATION_STEPS
-from twosr_mpc.params import ABSOLUTE_ZERO_C, MAX_MAGNITUDE, MIN_POSITIVE, Robot
-from twosr_mpc.plant import FAULTS, MAX_SLIP_SIGMA
-from twosr_mpc.results import write_atomic
-from twosr_mpc.simulate import MAX_TIME_S
-from twosr_mpc.tasks import MAX_HEADING_RAD, MAX_POSITION_M
+from twosr_mpc.config.params import ABSOLUTE_ZERO_C, MAX_MAGNITUDE, MIN_POSITIVE, Robot
+from twosr_mpc.config.tasks import MAX_HEADING_RAD, MAX_POSITION_M
+from twosr_mpc.fileio import write_atomic
+from twosr_mpc.loop.simulator import MAX_TIME_S
+from twosr_mpc.model.kinematics import MAX_INTEGRATION_STEPS
+from twosr_mpc.plants.faults import FAULTS
+from twosr_mpc.plants.thermal import MAX_SLIP_SIGMA
 
 ROBOT = load_robot()
 KAPPA_MAX = ROBOT.geometry.kappa_max_per_m
@@ -48,8 +49,9 @@ CASES_PER_FAMILY = 8
 FUZZ = settings(max_examples=CASES_PER_FAMILY, deadline=None, derandomize=True,
                 database=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
-PROTOTYPE_TEXT = resources.files("twosr_mpc.models").joinpath("prototype.toml").read_text("utf-8")
-SUITE_TEXT = resources.files("twosr_mpc.models").joinpath("paper_tasks.toml").read_text("utf-8")
+DATA = resources.files("twosr_mpc.config.data")
+PROTOTYPE_TEXT = DATA.joinpath("prototype.toml").read_text("utf-8")
+SUITE_TEXT = DATA.joinpath("paper_tasks.toml").read_text("utf-8")
 
 
 def assert_refused(result: tuple[int, str, str], names: tuple[str, ...], out_dir: Path,
@@ -580,7 +582,7 @@ def test_the_uncorrupted_files_are_accepted(cli, tmp_path) -> None:
                        "--json", str(tmp_path / "r.json"))
     assert code == 0, err
     assert (tmp_path / "r.json").stat().st_size > 0
-    from twosr_mpc.tasks import load_suite
+    from twosr_mpc.config.suites import load_suite
 
     (tmp_path / SUITE_FILE).write_text(SUITE_TEXT, encoding="utf-8")
     assert len(load_suite(tmp_path / SUITE_FILE, ROBOT).tasks) == N_SUITE_TASKS

@@ -6,13 +6,15 @@ import numpy as np
 import pytest
 
 from twosr_mpc import InputError
-from twosr_mpc.kinematics import MODELS
-from twosr_mpc.modes import RIGID
-from twosr_mpc.planners import GreedyOptions, GreedyPlanner, make_planner
-from twosr_mpc.planners.base import Measurement
-from twosr_mpc.plant import IdealPlant
-from twosr_mpc.simulate import run, solve
-from twosr_mpc.tasks import Task, default_suites
+from twosr_mpc.config.suites import default_suites
+from twosr_mpc.config.tasks import Task
+from twosr_mpc.controllers import GreedyOptions, GreedyPlanner, make_planner
+from twosr_mpc.loop.interfaces import Measurement
+from twosr_mpc.loop.simulator import run
+from twosr_mpc.model.kinematics import MODELS
+from twosr_mpc.model.modes import RIGID
+from twosr_mpc.plants.ideal import IdealPlant
+from twosr_mpc.simulate import solve
 
 RIGID_STATE = ("rigid", "rigid")
 PAPER_TASKS = [t.name for t in default_suites(__import__("twosr_mpc").load_robot())[0].tasks]

@@ -1,8 +1,8 @@
 """Every AD-derived quantity of the package against finite differences of closed-form geometry.
 
 The package differentiates its CasADi geometry by automatic differentiation; the reference
-(:mod:`twosr_mpc.reference`) is plain numpy written from DESIGN.md alone. Here the two meet at
-seeded random configurations that include kappa = 0 exactly, |kappa| within 1e-3 1/m of the
+(:mod:`twosr_mpc.testing.reference`) is plain numpy written from DESIGN.md alone. Here the two meet
+at seeded random configurations that include kappa = 0 exactly, |kappa| within 1e-3 1/m of the
 limit 2 pi / l, the paper model's smoothing zone |kappa l| ~ eps, and mixtures of these.
 
 Tolerances are the named constants below; each says why it has its size.
@@ -29,9 +29,11 @@ from fd_support import (
     lever_is_smooth,
 )
 
-from twosr_mpc import geometry, kinematics, load_robot, reference, wheels
-from twosr_mpc.modes import MODES
-from twosr_mpc.params import KinematicsParams, Robot
+from twosr_mpc import load_robot
+from twosr_mpc.config.params import KinematicsParams, Robot
+from twosr_mpc.model import geometry, kinematics, wheels
+from twosr_mpc.model.modes import MODES
+from twosr_mpc.testing import reference
 
 ROBOT = load_robot()
 #: The prototype's levers never come near singular_lever_m2 (their smallest magnitude over
@@ -180,8 +182,8 @@ def test_bend_levers_match_reference() -> None:
 
 @pytest.mark.parametrize("mode", MODES, ids=[f"{m[0]}{m[1]}" for m in MODES])
 def test_paper_body_position_rows_match_fd(mode: tuple[int, int]) -> None:
-    """Rows x, y come from dF/dkappa by AD in twosr_mpc.spiral; the reference differentiates its
-    numpy F(kappa) by central differences."""
+    """Rows x, y come from dF/dkappa by AD in twosr_mpc.model.spiral; the reference differentiates
+    its numpy F(kappa) by central differences."""
     for q in CONFIGS:
         ad = kinematics.jacobian(q, mode, ROBOT, "paper")
         fd = reference.jacobian(q, mode, ROBOT, "paper", derivative="fd",

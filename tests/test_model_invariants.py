@@ -2,7 +2,7 @@
 at the paper's printed numbers, in batch evaluation and on bad input.
 
 Positions, headings and finite differences come from the independent numpy reference
-(:mod:`twosr_mpc.reference`), the motion from the package's CasADi model.
+(:mod:`twosr_mpc.testing.reference`), the motion from the package's CasADi model.
 """
 
 from __future__ import annotations
@@ -10,9 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twosr_mpc import geometry, kinematics, load_robot, reference, wheels
+from twosr_mpc import load_robot
 from twosr_mpc.errors import InputError
-from twosr_mpc.modes import MODES
+from twosr_mpc.model import geometry, kinematics, wheels
+from twosr_mpc.model.modes import MODES
+from twosr_mpc.testing import reference
 
 ROBOT = load_robot()
 L_SEG = ROBOT.geometry.segment_length_m

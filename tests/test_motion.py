@@ -1,4 +1,5 @@
-"""The continuous-motion NLP layer (twosr_mpc.planners.motion) in closed loop with the kinematics.
+"""The continuous-motion NLP layer (twosr_mpc.controllers.mpc.motion) in closed loop with the
+kinematics.
 
 Times are simulated seconds (never wall time); the iteration counts come from ipopt's stats.
 """
@@ -9,17 +10,12 @@ import numpy as np
 import pytest
 
 from twosr_mpc import InputError
-from twosr_mpc.kinematics import MODELS, get_kinematics
-from twosr_mpc.modes import RIGID, curvature_limit
-from twosr_mpc.planners.motion import (
-    FEASIBILITY_TOL,
-    MotionOptions,
-    MotionPlan,
-    MotionPlanner,
-    call_solver,
-)
-from twosr_mpc.tasks import task_error, wrap_angle
-from twosr_mpc.wheels import configuration_matrix
+from twosr_mpc.config.tasks import task_error, wrap_angle
+from twosr_mpc.controllers.mpc.motion import MotionOptions, MotionPlan, MotionPlanner
+from twosr_mpc.controllers.mpc.nlp import FEASIBILITY_TOL, call_solver
+from twosr_mpc.model.kinematics import MODELS, get_kinematics
+from twosr_mpc.model.modes import RIGID, curvature_limit
+from twosr_mpc.model.wheels import configuration_matrix
 
 #: Closed-loop period of the simulated plant (s).
 DT_S = 0.02
@@ -45,12 +41,12 @@ OPTIONS = MotionOptions(max_cpu_s=5.0, shift_s=DT_S)
 START = np.array([0.0, 0.0, 0.0, 10.0, -5.0])
 
 
-def wheel_peak(q: np.ndarray, sigma: tuple[int, int], v: np.ndarray, robot) -> float:  # noqa: ANN001
+def wheel_peak(q: np.ndarray, sigma: tuple[int, int], v: np.ndarray, robot) -> float:
     return float(np.max(np.abs(configuration_matrix(q, sigma, robot) @ v)))
 
 
 def assert_plan_within_limits(plan: MotionPlan, q: np.ndarray, sigma: tuple[int, int],
-                              columns: tuple[int, ...], robot) -> None:  # noqa: ANN001
+                              columns: tuple[int, ...], robot) -> None:
     w_max = robot.motors.max_wheel_speed_rad_s
     assert plan.status in ("solved", "shifted", "fallback")
     for arr in (plan.v, plan.v_sequence, plan.q_sequence):
@@ -67,9 +63,9 @@ def assert_plan_within_limits(plan: MotionPlan, q: np.ndarray, sigma: tuple[int,
         assert wheel_peak(qk, sigma, vk, robot) <= w_max * (1 + WHEEL_SLACK)
 
 
-def closed_loop(policy, q0: np.ndarray, goal: np.ndarray, sigma: tuple[int, int], robot,  # noqa: ANN001
+def closed_loop(policy, q0: np.ndarray, goal: np.ndarray, sigma: tuple[int, int], robot,
                 model: str = "exact", until_reached: bool = True,
-                duration_s: float = MAX_SIM_S):  # noqa: ANN201
+                duration_s: float = MAX_SIM_S):
     """Apply policy(q) -> v every DT_S with the model's RK4 step; return (t_reached, qs)."""
     kin = get_kinematics(robot, model)
     q, t, reached, qs = q0.copy(), 0.0, None, [q0.copy()]
@@ -86,7 +82,7 @@ def closed_loop(policy, q0: np.ndarray, goal: np.ndarray, sigma: tuple[int, int]
     return reached, np.asarray(qs)
 
 
-def proportional(robot, goal: np.ndarray, model: str = "exact"):  # noqa: ANN001, ANN201
+def proportional(robot, goal: np.ndarray, model: str = "exact"):
     """v = (W J)^+ W k e over the rigid columns, scaled to the wheel-speed limit."""
     kin = get_kinematics(robot, model)
     w = np.asarray(robot.weights)
@@ -237,7 +233,7 @@ class Switchable:
         self.mode = "ok"
         self.calls = 0
 
-    def __call__(self, solver, args):  # noqa: ANN001, ANN204
+    def __call__(self, solver, args):
         self.calls += 1
         if self.mode == "raise":
             raise RuntimeError("injected solver failure")

@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 
 from twosr_mpc import InputError
-from twosr_mpc.planners import MPCOptions, MPCPlanner
-from twosr_mpc.planners.motion import MotionPlan
-from twosr_mpc.plant import Plant, PlantOptions
-from twosr_mpc.simulate import run, solve
-from twosr_mpc.tasks import Task, find_case
+from twosr_mpc.config.suites import find_case
+from twosr_mpc.config.tasks import Task
+from twosr_mpc.controllers import MPCOptions, MPCPlanner
+from twosr_mpc.controllers.mpc.motion import MotionPlan
+from twosr_mpc.loop.simulator import run
+from twosr_mpc.plants.thermal import PlantOptions, ThermalPlant
+from twosr_mpc.simulate import solve
 
 PAPER = [f"paper-{i}" for i in range(1, 6)]
 #: Slip used for the robustness runs (relative wheel-speed noise).
@@ -51,7 +53,7 @@ class _FailingScheduler:
     """A mode-layer solver that fails from its n-th solve on."""
 
     def __init__(self, works: int) -> None:
-        from twosr_mpc.planners.schedule import ScheduleSolver
+        from twosr_mpc.controllers.mpc.schedule import ScheduleSolver
 
         self._real = ScheduleSolver()
         self.works = works
@@ -70,7 +72,7 @@ def _short_task(robot) -> Task:
 def test_schedule_failure_falls_back_to_the_previous_plan(robot):
     sched = _FailingScheduler(works=1)
     planner = MPCPlanner(robot, scheduler=sched)
-    res = run(planner, _short_task(robot), Plant(robot))
+    res = run(planner, _short_task(robot), ThermalPlant(robot))
     assert res.success, res.status
     assert res.planner_status.get("shifted", 0) > 0
     assert res.planner_status.get("greedy", 0) == 0
@@ -78,7 +80,7 @@ def test_schedule_failure_falls_back_to_the_previous_plan(robot):
 
 def test_schedule_failure_from_the_start_falls_back_to_greedy(robot):
     planner = MPCPlanner(robot, scheduler=_FailingScheduler(works=0))
-    res = run(planner, _short_task(robot), Plant(robot))
+    res = run(planner, _short_task(robot), ThermalPlant(robot))
     assert res.success, res.status
     assert res.planner_status.get("greedy", 0) > 0
     assert "mpc" not in res.planner_status
@@ -93,7 +95,7 @@ def test_non_finite_motion_never_reaches_the_plant(robot, monkeypatch):
                           0.0, np.nan)
 
     monkeypatch.setattr(planner.motion, "plan", broken)
-    res = run(planner, _short_task(robot), Plant(robot), max_time_s=30.0)
+    res = run(planner, _short_task(robot), ThermalPlant(robot), max_time_s=30.0)
     assert np.all(np.isfinite(res.v)) and np.all(np.isfinite(res.q))
     assert res.status == "max_time"  # it cannot move, and it says so by running out of time
 
@@ -106,7 +108,7 @@ def test_options_are_validated():
 
 
 def test_make_step_before_reset(robot):
-    from twosr_mpc.planners.base import Measurement
+    from twosr_mpc.loop.interfaces import Measurement
 
     with pytest.raises(RuntimeError, match="before reset"):
         MPCPlanner(robot).make_step(Measurement(0.0, np.zeros(5), ("rigid", "rigid")))
@@ -122,12 +124,12 @@ def test_bend_order_keeps_the_lus_apart(robot, k_start, k_target):
     task = Task.from_arrays("order", [0.25, 0.25, 0.0, *k_start], [0.26, 0.24, 0.2, *k_target],
                             robot)
     planner = MPCPlanner(robot)
-    res = run(planner, task, Plant(robot), max_time_s=1500.0)
+    res = run(planner, task, ThermalPlant(robot), max_time_s=1500.0)
     assert planner._safe_first(task.start_q) == 0
     assert res.success, res.status
     free = MPCPlanner(robot)
     free._safe_first = lambda q: None  # type: ignore[method-assign]
-    assert run(free, task, Plant(robot), max_time_s=1500.0).status == "lu_collision"
+    assert run(free, task, ThermalPlant(robot), max_time_s=1500.0).status == "lu_collision"
 
 
 #: Curvature error of the untouched segment, as a fraction of the tolerance: beyond the MPC's
@@ -141,7 +143,7 @@ def test_a_rigid_segment_within_tolerance_is_not_reshaped(robot):
     tol = robot.tolerances.curvature_per_m
     task = Task.from_arrays("nearly", [0.25, 0.25, 0.0, -20.0, 5.0],
                             [0.26, 0.24, 0.2, -20.0 + PASSING_FRACTION * tol, 15.0], robot)
-    res = run(MPCPlanner(robot), task, Plant(robot), max_time_s=600.0)
+    res = run(MPCPlanner(robot), task, ThermalPlant(robot), max_time_s=600.0)
     assert res.success, res.status
     assert res.stiffness_switches == 2
     assert all(s[0] == "rigid" for s in res.stiffness)

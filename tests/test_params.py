@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from twosr_mpc import ConfigError, load_robot
-from twosr_mpc.params import parse_toml, robot_from_dict
+from twosr_mpc.config.params import parse_toml, robot_from_dict
 
-PROTOTYPE = Path(str(resources.files("twosr_mpc.models").joinpath("prototype.toml")))
+PROTOTYPE = Path(str(resources.files("twosr_mpc.config.data").joinpath("prototype.toml")))
 
 
 def _data() -> dict:

@@ -17,11 +17,12 @@ import pytest
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
-from twosr_mpc.geometry import self_collision
-from twosr_mpc.modes import curvature_limit
-from twosr_mpc.planners import MPCOptions
+from twosr_mpc.config.random_tasks import WORKSPACE
+from twosr_mpc.config.tasks import Task
+from twosr_mpc.controllers import MPCOptions
+from twosr_mpc.model.collision import self_collision
+from twosr_mpc.model.modes import curvature_limit
 from twosr_mpc.simulate import solve
-from twosr_mpc.tasks import WORKSPACE, Task
 
 #: Generated tasks per run (each runs both planners through the thermal plant, 1–10 s).
 N_EXAMPLES = 3
@@ -38,13 +39,13 @@ STATUSES = {"reached", "max_time", "stalled", "iteration_cap", "wall_time", "lu_
 _OPTIONS = MPCOptions()
 
 
-def _cost(res) -> float:  # noqa: ANN001
+def _cost(res) -> float:
     """The MPC's objective evaluated on a closed-loop result."""
     return (res.task_time_s + _OPTIONS.energy_weight_s_per_j * res.heater_energy_j
             + _OPTIONS.switch_cost_s * res.stiffness_switches)
 
 
-def _task(robot, start_pose, target_pose, k_start, k_target, reshape) -> Task:  # noqa: ANN001
+def _task(robot, start_pose, target_pose, k_start, k_target, reshape) -> Task:
     k_end = [k_target[j] if reshape[j] else k_start[j] for j in (0, 1)]
     # a shape that runs the body into itself is not a task (Task refuses it)
     assume(self_collision([*start_pose, *k_start], robot) is None)
@@ -52,13 +53,13 @@ def _task(robot, start_pose, target_pose, k_start, k_target, reshape) -> Task:  
     return Task.from_arrays("generated", [*start_pose, *k_start], [*target_pose, *k_end], robot)
 
 
-def _poses():  # noqa: ANN202
+def _poses():
     (x0, x1), (y0, y1) = WORKSPACE["x_m"], WORKSPACE["y_m"]
     return st.tuples(st.floats(x0, x1), st.floats(y0, y1), st.floats(-math.pi, math.pi))
 
 
 @pytest.fixture(scope="module")
-def limit(robot) -> float:  # noqa: ANN001
+def limit(robot) -> float:
     """Curvature bound of the generated tasks: the one-segment modes' limit, less a margin."""
     return 0.9 * min(curvature_limit((1, 0), robot.geometry),
                      curvature_limit((0, 1), robot.geometry))

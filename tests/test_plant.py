@@ -7,13 +7,15 @@ import numpy as np
 import pytest
 
 from twosr_mpc import InputError
-from twosr_mpc.modes import RIGID
-from twosr_mpc.planners import GreedyPlanner
-from twosr_mpc.planners.base import Command
-from twosr_mpc.plant import FaultSpec, Plant, PlantOptions, motion_mode
-from twosr_mpc.simulate import run, solve
-from twosr_mpc.tasks import Task
-from twosr_mpc.thermal import transition_times
+from twosr_mpc.config.tasks import Task
+from twosr_mpc.controllers import GreedyPlanner
+from twosr_mpc.loop.interfaces import Command
+from twosr_mpc.loop.simulator import run
+from twosr_mpc.model.modes import RIGID, motion_mode
+from twosr_mpc.model.thermal import transition_times
+from twosr_mpc.plants.faults import FaultSpec
+from twosr_mpc.plants.thermal import PlantOptions, ThermalPlant
+from twosr_mpc.simulate import solve
 
 
 def test_motion_mode_table():
@@ -27,7 +29,7 @@ def test_motion_mode_table():
     assert motion_mode(("transitioning", "transitioning"))[1] == []
 
 
-def _hold(plant: Plant, command: Command, seconds: float):
+def _hold(plant: ThermalPlant, command: Command, seconds: float):
     ys = []
     for _ in range(int(round(seconds / plant.dt_s))):
         ys.append(plant.make_step(command))
@@ -35,7 +37,7 @@ def _hold(plant: Plant, command: Command, seconds: float):
 
 
 def test_segment_bends_only_when_molten(robot):
-    plant = Plant(robot)
+    plant = ThermalPlant(robot)
     q0 = np.array([0.0, 0.0, 0.0, 10.0, -5.0])
     plant.reset(q0)
     bend = Command((1, 0), np.array([0.02, 0.0, 0.0, 0.0, 0.0]))
@@ -53,7 +55,7 @@ def test_segment_bends_only_when_molten(robot):
 
 def test_rigid_driving_while_heating(robot):
     """A heating segment is still solid: the robot may drive rigidly meanwhile."""
-    plant = Plant(robot)
+    plant = ThermalPlant(robot)
     plant.reset(np.zeros(5))
     drive = Command((1, 0), np.array([0.0, 0.0, 0.02, 0.0, 0.0]))
     ys = _hold(plant, drive, 5.0)
@@ -63,7 +65,7 @@ def test_rigid_driving_while_heating(robot):
 
 
 def test_nothing_moves_a_transitioning_segment(robot):
-    plant = Plant(robot)
+    plant = ThermalPlant(robot)
     plant.reset(np.zeros(5))
     heat = Command((1, 0), np.zeros(5))
     y = plant.measure()
@@ -154,24 +156,24 @@ def test_plant_options_are_validated():
     with pytest.raises(InputError, match="plant dt must be"):
         PlantOptions(dt_s=0.0)
     with pytest.raises(InputError, match="starts with both segments rigid"):
-        Plant(__import__("twosr_mpc").load_robot()).reset(np.zeros(5), (1, 0))
+        ThermalPlant(__import__("twosr_mpc").load_robot()).reset(np.zeros(5), (1, 0))
 
 
 def test_run_rejects_bad_time_limit(robot):
     with pytest.raises(InputError, match="max_time must be"):
-        run(GreedyPlanner(robot), _short_task(robot), Plant(robot), max_time_s=float("nan"))
+        run(GreedyPlanner(robot), _short_task(robot), ThermalPlant(robot), max_time_s=float("nan"))
 
 
 def _bend_vss1_until_fault(robot, plant_kind: str, q0: np.ndarray) -> list:
     """Heat VSS1 (thermal plant) and bend it ever more negative by its own LU until the plant
     reports a fault; the measurements of the bend."""
-    from twosr_mpc.plant import IdealPlant
+    from twosr_mpc.plants.ideal import IdealPlant
 
     if plant_kind == "ideal":
         plant = IdealPlant(robot)
         plant.reset(q0, (1, 0))
     else:
-        plant = Plant(robot)
+        plant = ThermalPlant(robot)
         y = plant.reset(q0)
         while y.stiffness[0] != "soft":  # heat VSS1 until it is molten, wheels still
             y = plant.make_step(Command((1, 0), np.zeros(5)))
@@ -187,7 +189,7 @@ def _bend_vss1_until_fault(robot, plant_kind: str, q0: np.ndarray) -> list:
 def test_a_bend_that_curls_the_lus_into_each_other_stops_with_lu_collision(robot, plant_kind):
     """VSS1 bent ever further towards VSS2's curl: the blocks touch, the motion stops there and
     the run ends with the fault; every state on the way is physical."""
-    from twosr_mpc.geometry import lus_overlap
+    from twosr_mpc.model.collision import lus_overlap
 
     ys = _bend_vss1_until_fault(robot, plant_kind, np.array([0.25, 0.25, 0.0, -30.0, -40.0]))
     assert not any(lus_overlap(y.q, robot) for y in ys)
@@ -199,7 +201,7 @@ def test_a_bend_that_curls_the_lus_into_each_other_stops_with_lu_collision(robot
 def test_a_bend_that_curls_a_block_into_the_other_segment_stops(robot, plant_kind):
     """VSS1 curled back over the middle link while VSS2 is nearly straight: the LU blocks stay
     apart, but LU1 would sweep through segment 2; the motion stops where they touch."""
-    from twosr_mpc.geometry import lus_overlap, self_collision
+    from twosr_mpc.model.collision import lus_overlap, self_collision
 
     ys = _bend_vss1_until_fault(robot, plant_kind, np.array([0.25, 0.25, 0.0, -60.0, -8.0]))
     assert all(self_collision(y.q, robot) is None for y in ys)
@@ -215,9 +217,9 @@ def test_a_shape_beyond_the_both_soft_limit_does_not_jump(robot):
     """Both soft, with VSS1 bent further than pi / l allows (it was bent alone): the curvatures
     keep what they have instead of being clipped to the limit in one free step, and a motion
     may not bend them further; one that bends back is free to."""
-    from twosr_mpc.geometry import self_collision
-    from twosr_mpc.modes import curvature_limit
-    from twosr_mpc.plant import IdealPlant
+    from twosr_mpc.model.collision import self_collision
+    from twosr_mpc.model.modes import curvature_limit
+    from twosr_mpc.plants.ideal import IdealPlant
 
     q0 = np.array([0.25, 0.25, 0.0, *BEYOND_BOTH_SOFT])
     assert self_collision(q0, robot) is None
@@ -237,9 +239,9 @@ def test_a_bend_lands_on_the_limit_with_a_consistent_pose(robot):
     """A Case-2 bend (VSS2 bent by LU1, so the body moves too) run into 2 pi / l stops on it,
     and pose and curvatures agree with a free step of the length actually used (no curvature
     clipped under a pose that moved for the whole step)."""
-    from twosr_mpc.kinematics import get_kinematics
-    from twosr_mpc.modes import curvature_limit
-    from twosr_mpc.plant import IdealPlant
+    from twosr_mpc.model.kinematics import get_kinematics
+    from twosr_mpc.model.modes import curvature_limit
+    from twosr_mpc.plants.ideal import IdealPlant
 
     lim = curvature_limit((0, 1), robot.geometry)
     q0 = np.array([0.25, 0.25, 0.0, 0.0, lim - 0.1])

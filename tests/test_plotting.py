@@ -1,4 +1,4 @@
-"""Tests of twosr_mpc.plotting on synthetic results (no planner needed)."""
+"""Tests of twosr_mpc.viz.plotting on synthetic results (no planner needed)."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ from matplotlib.figure import Figure
 from matplotlib.image import imread
 
 from twosr_mpc import load_robot
-from twosr_mpc.geometry import wheel_positions
-from twosr_mpc.plotting import draw_robot, plot_result
+from twosr_mpc.model.geometry import wheel_positions
+from twosr_mpc.viz.plotting import draw_robot, plot_result
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -175,7 +175,7 @@ def test_draw_robot_scale_and_colours(robot):
 def test_import_does_not_touch_pyplot():
     # Importing the module must neither pull in pyplot nor select a backend.
     code = (
-        "import sys, matplotlib, twosr_mpc.plotting; "
+        "import sys, matplotlib, twosr_mpc.viz.plotting; "
         "assert 'matplotlib.pyplot' not in sys.modules; "
         "print(matplotlib.rcParams._get_backend_or_none())"
     )

@@ -1,9 +1,9 @@
 """Property-based tests (hypothesis) of the kinematic model, both variants, all four modes.
 
 For any configuration ``q = [x, y, phi, kappa1, kappa2]`` with curvatures within the limit of the
-mode (:func:`twosr_mpc.modes.curvature_limit`): the geometry, V and J are finite and have their
-structural zeros; J's position rows match central finite differences of the independent numpy
-geometry (:mod:`twosr_mpc.reference`, via ``fd_support``) or, in the rigid mode, of the
+mode (:func:`twosr_mpc.model.modes.curvature_limit`): the geometry, V and J are finite and have
+their structural zeros; J's position rows match central finite differences of the independent numpy
+geometry (:mod:`twosr_mpc.testing.reference`, via ``fd_support``) or, in the rigid mode, of the
 closed-form rigid motion; everything is continuous across kappa = 0; and the exact model keeps its
 invariants (Case 1: the body frame stays still; Cases 2 and 3: the still LU's wheels stay put).
 
@@ -36,8 +36,10 @@ from fd_support import (
 from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
-from twosr_mpc import geometry, kinematics, load_robot, reference, wheels
-from twosr_mpc.modes import MODES, curvature_limit
+from twosr_mpc import load_robot
+from twosr_mpc.model import geometry, kinematics, wheels
+from twosr_mpc.model.modes import MODES, curvature_limit
+from twosr_mpc.testing import reference
 
 ROBOT = load_robot()
 RHO_W = ROBOT.geometry.wheel_radius_m

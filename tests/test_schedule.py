@@ -8,15 +8,9 @@ import numpy as np
 import pytest
 
 from twosr_mpc import InputError
-from twosr_mpc.planners import schedule as sched
-from twosr_mpc.planners.schedule import (
-    MAX_CYCLES,
-    ScheduleProblem,
-    ScheduleSolver,
-    enumerate_modes,
-    mode_sequences,
-    random_problem,
-)
+from twosr_mpc.controllers.mpc import schedule as sched
+from twosr_mpc.controllers.mpc.schedule import MAX_CYCLES, ScheduleProblem, ScheduleSolver
+from twosr_mpc.testing.schedules import enumerate_modes, mode_sequences, random_problem
 
 #: The MILP's optimal cost must equal the enumeration's within this (seconds).
 COST_ATOL_S = 1e-4

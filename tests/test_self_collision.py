@@ -8,13 +8,9 @@ import pytest
 from matplotlib.path import Path
 
 from twosr_mpc import InputError
-from twosr_mpc.geometry import (
-    _polylines_cross,
-    lus_overlap,
-    robot_outline,
-    self_collision,
-)
-from twosr_mpc.tasks import Task
+from twosr_mpc.config.tasks import Task
+from twosr_mpc.model.collision import _polylines_cross, lus_overlap, self_collision
+from twosr_mpc.model.geometry import robot_outline
 
 #: Grid points per curvature axis (up to 0.999 of the full circle) and random configurations.
 GRID = 33

@@ -11,12 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from twosr_mpc.config.random_tasks import random_tasks
+from twosr_mpc.config.suites import DEFAULT_SUITE_FILES, default_suites, load_suite
 from twosr_mpc.errors import InputError
-from twosr_mpc.geometry import robot_outline
-from twosr_mpc.tasks import DEFAULT_SUITE_FILES, default_suites, load_suite, random_tasks
+from twosr_mpc.model.geometry import robot_outline
 
 ROOT = Path(__file__).resolve().parent.parent
-MODELS = resources.files("twosr_mpc.models")
+MODELS = resources.files("twosr_mpc.config.data")
 KIND_TOL = 1.0  # 1/m: a curvature change below this is "not reshaped"
 
 
@@ -75,7 +76,7 @@ def test_new_suites_are_shipped_by_default(robot):
     names = [s.name for s in default_suites(robot)]
     assert names == ["paper", "random", "uniform", "scenarios"]
     pyproject = (ROOT / "pyproject.toml").read_text()
-    assert '"twosr_mpc.models" = ["*.toml"]' in pyproject
+    assert '"twosr_mpc.config.data" = ["*.toml"]' in pyproject
 
 
 def test_random_suite_size_names_limits_and_kinds(robot):

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from twosr_mpc import ConfigError, InputError
-from twosr_mpc.tasks import Task, default_suites, find_case, load_suite, task_error, wrap_angle
+from twosr_mpc.config.suites import default_suites, find_case, load_suite
+from twosr_mpc.config.tasks import Task, task_error, wrap_angle
 
 
 def test_paper_suite_has_the_five_experiments(robot):
@@ -75,15 +76,15 @@ def test_suite_with_tolerance_override(tmp_path, robot):
     assert task.tol(robot).orientation_rad == robot.tolerances.orientation_rad
 
 
-def _segments_cross(p1, p2, p3, p4) -> bool:  # noqa: ANN001
+def _segments_cross(p1, p2, p3, p4) -> bool:
     """Whether segments p1p2 and p3p4 properly intersect (orientation test)."""
-    def orient(a, b, c):  # noqa: ANN001, ANN202
+    def orient(a, b, c):
         return np.sign((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
 
     return (orient(p1, p2, p3) != orient(p1, p2, p4)) and (orient(p3, p4, p1) != orient(p3, p4, p2))
 
 
-def _inside(point, square) -> bool:  # noqa: ANN001
+def _inside(point, square) -> bool:
     """Whether a point is strictly inside a convex polygon given counter- or clockwise."""
     def side(i: int) -> float:
         e, d = square[(i + 1) % 4] - square[i], point - square[i]
@@ -96,7 +97,8 @@ def _inside(point, square) -> bool:  # noqa: ANN001
 def test_lu_overlap_matches_an_independent_polygon_test(robot):
     """The separating-axis test against edge crossings and containment, over a grid of shapes
     spanning every curvature up to a full circle."""
-    from twosr_mpc.geometry import lus_overlap, robot_outline
+    from twosr_mpc.model.collision import lus_overlap
+    from twosr_mpc.model.geometry import robot_outline
 
     limit = 0.999 * 2 * np.pi / robot.geometry.segment_length_m
     grid = np.linspace(-limit, limit, 23)

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from twosr_mpc import InputError
-from twosr_mpc.thermal import (
+from twosr_mpc.analysis.margins import loop_margins
+from twosr_mpc.model.thermal import (
     FAULTS,
     MELT_EPS,
     FibreThermal,
-    loop_margins,
     segment_constants,
     thermistor_temperature_c,
     thermistor_voltage_v,

@@ -18,16 +18,21 @@ from typing import NoReturn
 
 import numpy as np
 
-from . import __version__
-from .errors import InputError, TwosrError, require_count, require_number
-from .kinematics import MODELS, integrate
-from .modes import as_sigma, mode_name
-from .params import Robot, load_robot
-from .planners import PLANNERS
-from .plant import FAULTS, MAX_SLIP_SIGMA, FaultSpec, PlantOptions
-from .results import write_json
-from .simulate import MAX_TIME_S, PLANTS, RunResult, solve
-from .tasks import Task, find_case, task_configuration
+from twosr_mpc import __version__
+from twosr_mpc.config.params import Robot, load_robot
+from twosr_mpc.config.suites import find_case
+from twosr_mpc.config.tasks import Task, task_configuration
+from twosr_mpc.controllers import PLANNERS
+from twosr_mpc.errors import InputError, TwosrError, require_count, require_number
+from twosr_mpc.fileio import write_json
+from twosr_mpc.loop.result import RunResult
+from twosr_mpc.loop.simulator import DEFAULT_MAX_TIME_S, MAX_TIME_S
+from twosr_mpc.model.kinematics import MODELS, integrate
+from twosr_mpc.model.modes import as_sigma, mode_name
+from twosr_mpc.plants import PLANTS
+from twosr_mpc.plants.faults import FAULTS, FaultSpec
+from twosr_mpc.plants.thermal import MAX_SLIP_SIGMA, PlantOptions
+from twosr_mpc.simulate import solve
 
 __all__ = ["main", "build_parser"]
 
@@ -107,8 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fault", action="append", default=[], metavar="KIND:INDEX[@T]",
                    help=f"inject a fault ({', '.join(FAULTS)}) into segment or wheel INDEX "
                         "from time T s on; repeatable")
-    p.add_argument("--max-time", type=float, default=3600.0, metavar="S",
-                   help=f"simulated time limit in seconds (default 3600, at most {MAX_TIME_S:g})")
+    p.add_argument("--max-time", type=float, default=DEFAULT_MAX_TIME_S, metavar="S",
+                   help=f"simulated time limit in seconds (default {DEFAULT_MAX_TIME_S:g}, "
+                        f"at most {MAX_TIME_S:g})")
     p.add_argument("--max-wall", type=float, default=None, metavar="S",
                    help="wall-clock limit of the run in seconds (default none): ends it with the "
                         "status wall_time")
@@ -277,11 +283,11 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         data["compute"]["wall_s"] = wall
         write_json(args.json, data)
     if args.plot:
-        from .plotting import plot_result
+        from twosr_mpc.viz.plotting import plot_result
 
         plot_result(res.to_dict(), robot, args.plot)
     if args.animate:
-        from .animation import animate
+        from twosr_mpc.viz.animation import animate
 
         info = animate(res, robot, args.animate)
         print(f"  animation: {info.frames} frames, {info.width_px}x{info.height_px} px "
@@ -293,7 +299,7 @@ def _check_animation(path: str | None, what: str) -> None:
     """An animation's output path, checked before anything runs (extension, ffmpeg, dir)."""
     if path is None:
         return
-    from .animation import FORMATS, check_output_path
+    from twosr_mpc.viz.animation import FORMATS, check_output_path
 
     _check_output(path, tuple(FORMATS), what)
     check_output_path(path)
@@ -307,7 +313,7 @@ def _parse_size(text: str) -> tuple[int, int]:
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
-    from .animation import animate, load_result
+    from twosr_mpc.viz.animation import animate, load_result
 
     _check_animation(args.out, "--out")
     size = _parse_size(args.size)
@@ -321,7 +327,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
 
 def _cmd_thermal(args: argparse.Namespace) -> int:
-    from .thermal import loop_margins, transition_times
+    from twosr_mpc.analysis.margins import loop_margins
+    from twosr_mpc.model.thermal import transition_times
 
     _check_output(args.json, (".json",), "--json")
     if not math.isfinite(args.start_c):
@@ -383,7 +390,7 @@ def _parse_planners(text: str) -> list[str]:
 
 
 def _bench_tasks(args: argparse.Namespace, robot: Robot) -> list[Task]:
-    from .tasks import default_suites, load_suite
+    from twosr_mpc.config.suites import default_suites, load_suite
 
     suites = [load_suite(f, robot) for f in args.suite] if args.suite else default_suites(robot)
     tasks: dict[str, tuple[Task, str]] = {}
@@ -396,7 +403,7 @@ def _bench_tasks(args: argparse.Namespace, robot: Robot) -> list[Task]:
     return [t for t, _ in tasks.values()]
 
 
-def _dask_client(address: str):  # noqa: ANN202 - dask is optional
+def _dask_client(address: str):
     """A dask.distributed client of the scheduler at address (its executor runs the sweep)."""
     try:
         from dask.distributed import Client
@@ -411,7 +418,7 @@ def _dask_client(address: str):  # noqa: ANN202 - dask is optional
 def _cmd_bench(args: argparse.Namespace) -> int:
     from concurrent.futures import ProcessPoolExecutor
 
-    from .bench import BenchRun, run_bench, stderr_progress, summarise
+    from twosr_mpc.analysis.bench import BenchRun, run_bench, stderr_progress, summarise
 
     planners = _parse_planners(args.planners)
     require_number(args.slip, "--slip", strict=False, maximum=MAX_SLIP_SIGMA)

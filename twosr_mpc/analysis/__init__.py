@@ -1,0 +1,1 @@
+"""Analysis of runs: lower bounds on task time, loop margins of the thermal control, sweeps."""

@@ -1,0 +1,378 @@
+"""Benchmark sweeps: planners x tasks x seeds through the thermal plant, resumable.
+
+::
+
+    runs = [BenchRun(task, planner, seed) for task in tasks for planner in ("greedy", "mpc")
+            for seed in range(3)]
+    rows = run_bench(runs, executor=None, out_dir="bench-out")
+
+Every finished run is appended at once to ``out_dir/runs.jsonl`` (one JSON object a line,
+flushed), so a sweep that is killed keeps what it finished, and a second call skips the runs
+whose :attr:`BenchRun.key` is already there. At the end ``runs.csv`` (one row per requested run)
+and ``summary.md`` (:func:`summarise`) are written atomically.
+
+The runner takes any :class:`concurrent.futures.Executor` (the command line builds a
+:class:`~concurrent.futures.ProcessPoolExecutor` for ``-j N``); :func:`run_one` is a top-level
+function of picklable arguments, so it runs in another process as well as in this one. The
+closed loop is not thread-safe (the CasADi Functions are built once per robot and shared), so
+runs in threads of one process take turns (a lock); for parallel runs use processes.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import hashlib
+import io
+import json
+import math
+import re
+import statistics
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import Executor, Future, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from twosr_mpc.config.tasks import Task
+from twosr_mpc.errors import TwosrError
+from twosr_mpc.fileio import jsonable, write_atomic
+
+__all__ = ["BenchRun", "COLUMNS", "run_one", "run_bench", "summarise", "read_rows",
+           "stderr_progress", "progress_bar", "RUNS_JSONL", "RUNS_CSV", "SUMMARY_MD",
+           "SUITE_GROUPS"]
+
+RUNS_JSONL, RUNS_CSV, SUMMARY_MD = "runs.jsonl", "runs.csv", "summary.md"
+
+#: The shipped suites by the prefixes of their task names (a row names its task, not its
+#: suite): (group name, prefix or tuple of prefixes for ``str.startswith``).
+SUITE_GROUPS = (("paper", "paper-"), ("random", "random-"), ("uniform", "uniform-"),
+                ("scenarios", ("cylinder-", "cube-")))
+
+#: The columns of a row, in the order of ``runs.csv``.
+COLUMNS = (
+    "key", "task", "planner", "seed", "model", "slip", "success", "status", "task_time_s",
+    "lower_bound_s", "ratio_to_bound", "switches", "heater_energy_j", "final_position_m",
+    "final_orientation_rad", "final_curvature_per_m", "compute_p50_s", "compute_p95_s",
+    "compute_max_s", "wall_s", "planner_status",
+)
+
+#: Serialises runs in threads of one process (the shared CasADi Functions are not thread-safe).
+_RUN_LOCK = threading.Lock()
+
+@dataclass(frozen=True)
+class BenchRun:
+    """One closed-loop run of a sweep: a task, a planner, the slip seed, the model, the slip."""
+
+    task: Task
+    planner: str
+    seed: int = 0
+    model: str = "exact"
+    slip: float = 0.0
+
+    @property
+    def key(self) -> str:
+        """A stable identifier: the names and numbers of the run and a digest of the task's
+        definition (so that a task edited in its suite file is not taken for the old one)."""
+        t = self.task
+        tol = None if t.tolerances is None else (
+            t.tolerances.position_m, t.tolerances.orientation_rad, t.tolerances.curvature_per_m)
+        digest = hashlib.sha1(repr((tuple(t.start), tuple(t.target), tol)).encode()).hexdigest()
+        return (f"{t.name}|{self.planner}|{self.model}|seed={int(self.seed)}"
+                f"|slip={float(self.slip)!r}|{digest[:10]}")
+
+
+@functools.cache
+def _robot(robot_path: str | None):
+    from twosr_mpc.config.params import load_robot
+
+    return load_robot(robot_path)
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def run_one(run: BenchRun, robot_path: str | None = None) -> dict:
+    """Run one task in closed loop through the thermal plant and return its row (see
+    :data:`COLUMNS`; ``planner_status`` is a dict, ``task_time_s`` and ``ratio_to_bound`` are
+    None when the task was not reached)."""
+    from twosr_mpc.analysis.bounds import task_time_lower_bound
+    from twosr_mpc.controllers import make_planner
+    from twosr_mpc.loop.simulator import DEFAULT_MAX_TIME_S
+    from twosr_mpc.loop.simulator import run as run_loop
+    from twosr_mpc.plants.thermal import PlantOptions, ThermalPlant
+
+    with _RUN_LOCK:
+        robot = _robot(robot_path)
+        plant = ThermalPlant(robot, run.model, PlantOptions(slip_sigma=run.slip, seed=run.seed))
+        controller = make_planner(run.planner, robot, run.model, dt_s=plant.dt_s)
+        t0 = time.perf_counter()
+        res = run_loop(controller, run.task, plant, DEFAULT_MAX_TIME_S)
+        wall = time.perf_counter() - t0
+        lb = float(task_time_lower_bound(run.task, robot, run.model).total_s)
+    c = res.compute_s
+    e = res.final_error
+    time_s = float(res.task_time_s) if res.success else None
+    return {
+        "key": run.key, "task": run.task.name, "planner": run.planner, "seed": int(run.seed),
+        "model": run.model, "slip": float(run.slip), "success": bool(res.success),
+        "status": res.status, "task_time_s": time_s, "lower_bound_s": lb,
+        "ratio_to_bound": time_s / lb if time_s is not None and lb > 0 else None,
+        "switches": res.stiffness_switches, "heater_energy_j": float(res.heater_energy_j),
+        "final_position_m": _finite_or_none(e.position_m),
+        "final_orientation_rad": _finite_or_none(e.orientation_rad),
+        "final_curvature_per_m": _finite_or_none(e.curvature_per_m),
+        "compute_p50_s": float(np.percentile(c, 50)) if c.size else 0.0,
+        "compute_p95_s": float(np.percentile(c, 95)) if c.size else 0.0,
+        "compute_max_s": float(np.max(c)) if c.size else 0.0,
+        "wall_s": wall, "planner_status": dict(res.planner_status),
+    }
+
+
+def _write_text(path: Path, text: str) -> None:
+    def write(f: IO[Any]) -> None:
+        f.write(text)
+
+    write_atomic(path, write)
+
+
+def _error_row(run: BenchRun, exc: BaseException) -> dict:
+    """The row of a run that raised: failed, status ``error``; it is not saved to runs.jsonl,
+    so a resumed sweep tries it again."""
+    row: dict[str, Any] = dict.fromkeys(COLUMNS)
+    row.update(key=run.key, task=run.task.name, planner=run.planner, seed=int(run.seed),
+               model=run.model, slip=float(run.slip), success=False,
+               status=f"error: {type(exc).__name__}: {exc}".splitlines()[0], planner_status={})
+    return row
+
+
+def read_rows(path: str | Path) -> dict[str, dict]:
+    """The rows of a ``runs.jsonl`` by key (later lines win); unreadable lines, such as the last
+    one of a sweep killed while writing, are skipped."""
+    rows: dict[str, dict] = {}
+    p = Path(path)
+    if not p.is_file():
+        return rows
+    with p.open(encoding="utf-8") as fh:
+        for line in fh:
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(row, dict) and isinstance(row.get("key"), str):
+                rows[row["key"]] = row
+    return rows
+
+
+#: Width of the progress bar of :func:`stderr_progress`, in characters.
+BAR_WIDTH = 24
+_COUNT = re.compile(r"^\[(\d+)/(\d+)\]")
+
+
+def progress_bar(done: int, total: int, width: int = BAR_WIDTH) -> str:
+    """A text bar such as ``|#########---------------|  37%``."""
+    share = done / total if total > 0 else 1.0
+    filled = min(width, int(round(share * width)))
+    return f"|{'#' * filled}{'-' * (width - filled)}| {share:4.0%}"
+
+
+def stderr_progress(line: str) -> None:
+    """A progress callback: the line on stderr, after a bar when it starts ``[done/total]``."""
+    count = _COUNT.match(line)
+    if count is not None:
+        line = f"{progress_bar(int(count[1]), int(count[2]))} {line}"
+    print(line, file=sys.stderr, flush=True)
+
+
+def _describe(row: dict) -> str:
+    head = f"{row['task']} {row['planner']} seed {row['seed']}"
+    if row.get("success"):
+        return f"{head}: reached {row['task_time_s']:.1f} s"
+    return f"{head}: FAILED ({row.get('status')})"
+
+
+def _csv_text(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(COLUMNS)
+    for row in rows:
+        clean = jsonable(row)
+        out = []
+        for col in COLUMNS:
+            v = clean.get(col)
+            if isinstance(v, dict):
+                v = json.dumps(v, sort_keys=True)
+            out.append("" if v is None else v)
+        writer.writerow(out)
+    return buf.getvalue()
+
+
+def run_bench(
+    runs: Iterable[BenchRun],
+    executor: Executor | None = None,
+    out_dir: str | Path = "bench-out",
+    robot_path: str | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[dict]:
+    """Run every run not yet in ``out_dir/runs.jsonl`` and return the rows of all of them.
+
+    Parameters
+    ----------
+    runs : iterable of BenchRun
+        Repeats (same key) are run once.
+    executor : concurrent.futures.Executor, optional
+        Where :func:`run_one` runs; None: here, one after the other.
+    out_dir : path
+        An existing directory (or one whose parent exists: it is created).
+    robot_path : str, optional
+        The robot TOML file (default: the prototype).
+    progress : callable, optional
+        Called with one line per finished run, e.g. :func:`stderr_progress`.
+
+    Returns the rows in the order of ``runs``; ``runs.csv`` holds the same rows and
+    ``summary.md`` their :func:`summarise`. A run that raises gets a failed row with status
+    ``error: ...`` and is not saved to runs.jsonl.
+    """
+    unique: dict[str, BenchRun] = {}
+    for r in runs:
+        unique.setdefault(r.key, r)
+    out = Path(out_dir)
+    out.mkdir(exist_ok=True)
+    jsonl = out / RUNS_JSONL
+    done = read_rows(jsonl)
+    rows: dict[str, dict] = {k: done[k] for k in unique if k in done}
+    todo = [r for k, r in unique.items() if k not in done]
+    total = len(unique)
+    if progress is not None and rows:
+        progress(f"[{len(rows)}/{total}] skipping {len(rows)} finished runs ({jsonl})")
+
+    with jsonl.open("a+", encoding="utf-8") as fh:
+        fh.seek(0, 2)
+        if fh.tell() > 0:  # a sweep killed mid-line: start on a fresh line
+            fh.seek(fh.tell() - 1)
+            if fh.read(1) != "\n":
+                fh.write("\n")
+
+        def finish(run: BenchRun, row: dict | None, exc: BaseException | None) -> None:
+            if row is None:
+                assert exc is not None
+                row = _error_row(run, exc)
+            else:
+                fh.write(json.dumps(jsonable(row), allow_nan=False) + "\n")
+                fh.flush()
+            rows[run.key] = row
+            if progress is not None:
+                progress(f"[{len(rows)}/{total}] {_describe(row)}")
+
+        if executor is None:
+            for r in todo:
+                try:
+                    row = run_one(r, robot_path)
+                except Exception as exc:  # recorded as a failed row
+                    if progress is not None:
+                        progress(traceback.format_exc().rstrip())
+                    finish(r, None, exc)
+                else:
+                    finish(r, row, None)
+        else:
+            futures: dict[Future, BenchRun] = {
+                executor.submit(run_one, r, robot_path): r for r in todo}
+            try:
+                for fut in as_completed(futures):
+                    failure = fut.exception()
+                    finish(futures[fut], None if failure else fut.result(), failure)
+            except BaseException:
+                for fut in futures:
+                    fut.cancel()
+                raise
+
+    ordered = [rows[k] for k in unique]
+    _write_text(out / RUNS_CSV, _csv_text(ordered))
+    _write_text(out / SUMMARY_MD, summarise(ordered))
+    write_plots(ordered, out)
+    return ordered
+
+
+#: The pictures :func:`run_bench` writes beside the tables.
+PLOTS = {"time_cdf.png": "plot_time_cdf", "paired_scatter.png": "plot_paired_scatter",
+         "paired_bars.png": "plot_paired_bars", "compute_hist.png": "plot_compute_hist"}
+#: The paired bars are drawn only for sweeps of at most this many tasks (beyond, one bar pair
+#: per task makes a picture too wide to read; the paired scatter shows every task).
+PAIRED_BARS_MAX_TASKS = 40
+_PAIRED = ("plot_paired_bars", "plot_paired_scatter")
+
+
+def write_plots(rows: list[dict], out: Path) -> list[str]:
+    """Write the task-time CDF, the paired MPC/greedy scatter and, for at most
+    :data:`PAIRED_BARS_MAX_TASKS` tasks, bars (both only when both planners ran), and the
+    compute histogram into ``out``; returns the files written."""
+    from twosr_mpc.viz import bench_plots
+
+    planners = {r["planner"] for r in rows}
+    n_tasks = len({r["task"] for r in rows})
+    written = []
+    for fname, func in PLOTS.items():
+        if func in _PAIRED and not {"mpc", "greedy"} <= planners:
+            continue
+        if func == "plot_paired_bars" and n_tasks > PAIRED_BARS_MAX_TASKS:
+            continue
+        try:
+            getattr(bench_plots, func)(rows, out / fname)
+        except TwosrError:  # e.g. nothing succeeded to draw: the tables still stand
+            continue
+        written.append(fname)
+    return written
+
+
+def _fmt(x: float | None, spec: str = ".1f") -> str:
+    return "—" if x is None or not math.isfinite(x) else format(x, spec)
+
+
+def _mean(xs: list[float]) -> float | None:
+    return statistics.fmean(xs) if xs else None
+
+
+def _median(xs: list[float]) -> float | None:
+    return statistics.median(xs) if xs else None
+
+
+def summarise(rows: list[dict]) -> str:
+    """A Markdown table with one line per planner (and model and slip, when a sweep mixes them):
+    runs, success rate, median and mean task time of the reached runs, the mean ratio of the task
+    time to the greedy planner's on the same task, seed, model and slip (both reached; when greedy
+    ran), the median ratio to the lower bound, the mean switches, the mean heater energy and the
+    largest per-run compute p95."""
+    groups: dict[tuple, list[dict]] = {}
+    for row in rows:
+        groups.setdefault((row["planner"], row["model"], row["slip"]), []).append(row)
+    greedy = {(r["task"], r["seed"], r["model"], r["slip"]): r for r in rows
+              if r["planner"] == "greedy" and r.get("success")}
+    lines = [
+        "| planner | model | slip | runs | success | median time (s) | mean time (s) "
+        "| mean ratio to greedy | median ratio to bound | mean switches "
+        "| mean heater energy (J) | compute p95 max (ms) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for (planner, model, slip), rs in groups.items():
+        ok = [r for r in rs if r.get("success")]
+        times = [r["task_time_s"] for r in ok]
+        to_greedy = [r["task_time_s"] / g["task_time_s"] for r in ok
+                     if (g := greedy.get((r["task"], r["seed"], r["model"], r["slip"])))
+                     and g["task_time_s"] > 0]
+        bound = [r["ratio_to_bound"] for r in ok if r.get("ratio_to_bound") is not None]
+        switches = [r["switches"] for r in rs if r.get("switches") is not None]
+        energy = [r["heater_energy_j"] for r in rs if r.get("heater_energy_j") is not None]
+        p95 = [r["compute_p95_s"] for r in rs if r.get("compute_p95_s") is not None]
+        lines.append(
+            f"| {planner} | {model} | {slip:g} | {len(rs)} | {len(ok) / len(rs):.0%} "
+            f"| {_fmt(_median(times))} | {_fmt(_mean(times))} | {_fmt(_mean(to_greedy), '.3f')} "
+            f"| {_fmt(_median(bound), '.3f')} | {_fmt(_mean(switches))} "
+            f"| {_fmt(_mean(energy), '.0f')} | {_fmt(max(p95) * 1e3 if p95 else None, '.2f')} |")
+    return "\n".join(lines) + "\n"

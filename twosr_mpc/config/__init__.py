@@ -1,0 +1,1 @@
+"""Configuration: robot parameters, pose-shape tasks, task suites and the shipped TOML files."""

@@ -1,0 +1,432 @@
+"""The mixed-integer shrinking-horizon MPC: a heater schedule on top, motion NLPs below.
+
+Each control step (:meth:`MPCPlanner.make_step`):
+
+1. **Estimate** the thermal state: a copy of the thermal model driven by the planner's own
+   heater requests (the plant reports only the thermistor readings and each segment's stiffness).
+2. **Plan the modes** when something changed (first step, a segment's stiffness changed, a
+   bend or the driving finished, or every ``replan_period_s``): the delays of each segment from
+   its current thermal state (time to stop being solid and to become molten when heated; how long
+   it stays molten and when it is solid again after the heater goes off) and the remaining work
+   (bending time from the curvature errors and the fastest Case-1 rate under the wheel limit,
+   driving time from the pose error) make a
+   :class:`~twosr_mpc.controllers.mpc.schedule.ScheduleProblem`
+   over the whole remaining task; HiGHS solves it (:class:`ScheduleSolver`, built once).
+3. **Move** by the measured stiffness: both segments solid and the pose off -> the minimum-time
+   drive into the tolerances (:class:`~twosr_mpc.controllers.mpc.drive.MinTimeDrive`, a
+   free-end-time
+   NLP over the whole remaining drive; the robot drives while a segment heats), with the
+   tracking NLP as its fall-back; one segment molten, the other not, and its
+   curvature off -> a Case-1 bend by that segment's own LU (the body stays still); otherwise the
+   wheels rest. The NLPs (:class:`~twosr_mpc.controllers.mpc.motion.MotionPlanner`) are built once
+   per mode and warm-started.
+
+Fall-backs, recorded per step in ``Command.info["planner_status"]``: a schedule that fails or
+does not check -> the previous schedule, shifted to now (``"shifted"``); none -> the greedy
+planner's command (``"greedy"``). The motion NLP has its own (previous plan shifted, then a
+proportional step); a non-finite input is never sent.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
+from twosr_mpc.config.tasks import Task, error_vector
+from twosr_mpc.controllers.greedy import GreedyPlanner
+from twosr_mpc.controllers.mpc.drive import DriveOptions, MinTimeDrive
+from twosr_mpc.controllers.mpc.motion import MotionOptions, MotionPlanner
+from twosr_mpc.controllers.mpc.schedule import (
+    Schedule,
+    ScheduleProblem,
+    ScheduleSolver,
+    check_cycles,
+)
+from twosr_mpc.errors import InputError, require_number
+from twosr_mpc.loop.interfaces import Command, Measurement
+from twosr_mpc.model.collision import self_collision
+from twosr_mpc.model.kinematics import get_kinematics
+from twosr_mpc.model.modes import RIGID, RIGID_COLUMNS, curvature_limit
+from twosr_mpc.model.thermal import FibreThermal, time_until
+from twosr_mpc.model.wheels import wheel_functions
+
+__all__ = ["MPCOptions", "MPCPlanner", "PLANNER_STATUSES"]
+
+#: Values of ``Command.info["planner_status"]``.
+PLANNER_STATUSES = ("mpc", "shifted", "greedy")
+
+#: Samples along each bend's curvature path when checking it for LU collisions.
+_COLLISION_SAMPLES = 25
+
+
+@dataclass(frozen=True)
+class MPCOptions:
+    """Tuning of :class:`MPCPlanner`.
+
+    Attributes
+    ----------
+    replan_period_s : float
+        Longest time between two schedule solves.
+    energy_weight_s_per_j, switch_cost_s, heater_power_w : float
+        The schedule's switching costs: seconds per joule of heater energy (at the assumed
+        heater power) and seconds per heater switch.
+    pose_margin, curvature_margin : float
+        A pose (curvature) error beyond these fractions of the tolerances still needs driving
+        (bending); within them it is done. The curvature margin applies to a soft segment; one
+        that is not soft is done within the tolerance itself (it cannot change its curvature).
+    goal_radius : float
+        The motion aims into the ball of this fraction of the tolerances around the goal (the
+        ``"reach"`` stage cost): it enters it at speed rather than braking for the goal itself.
+        Below ``pose_margin`` and ``curvature_margin``, so that a motion that has entered the
+        ball is done.
+    nominal_speed_fraction : float
+        Fraction of the wheel-speed limit assumed when estimating motion times.
+    settle_s : float
+        Extra time allowed for each motion to converge.
+    prediction_step_s : float
+        Step of the thermal predictions behind the delays.
+    motion : MotionOptions
+        Options of the motion NLPs (``step_s=None``: one NLP step per control period).
+    max_cycles : int
+        Heating cycles the mode layer may plan per segment (the MPC re-plans after every
+        change, so one is enough; more are for studies of the mode layer).
+    min_time_drive : bool
+        Drive rigidly by the minimum-time NLP
+        (:class:`~twosr_mpc.controllers.mpc.drive.MinTimeDrive`),
+        with the tracking NLP as its fall-back; ``False``: by the tracking NLP alone.
+    drive : DriveOptions
+        Options of the minimum-time drive.
+    """
+
+    replan_period_s: float = 10.0
+    energy_weight_s_per_j: float = 0.01
+    switch_cost_s: float = 2.0
+    heater_power_w: float = 5.0
+    pose_margin: float = 0.5
+    curvature_margin: float = 0.9
+    goal_radius: float = 0.4
+    nominal_speed_fraction: float = 0.7
+    settle_s: float = 1.0
+    prediction_step_s: float = 0.25
+    motion: MotionOptions = MotionOptions(horizon=30, step_s=None, speed_margin=0.999,
+                                          stage_cost="reach", accel_limit=True)
+    max_cycles: int = 1
+    min_time_drive: bool = True
+    drive: DriveOptions = DriveOptions()
+
+    def __post_init__(self) -> None:
+        for name in ("replan_period_s", "heater_power_w", "settle_s", "prediction_step_s"):
+            require_number(getattr(self, name), f"mpc option {name}")
+        for name in ("energy_weight_s_per_j", "switch_cost_s"):
+            require_number(getattr(self, name), f"mpc option {name}", strict=False)
+        for name in ("pose_margin", "curvature_margin", "nominal_speed_fraction"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0 < v <= 1):
+                raise InputError(f"mpc option {name} must be in (0, 1], got {v}")
+        check_cycles(self.max_cycles)
+        require_number(self.goal_radius, "mpc option goal_radius", strict=False)
+        if self.goal_radius >= min(self.pose_margin, self.curvature_margin):
+            raise InputError(f"mpc option goal_radius must be below pose_margin and "
+                             f"curvature_margin, got {self.goal_radius}")
+
+
+class MPCPlanner:
+    """The mixed-integer MPC as a closed-loop controller (see the module docstring).
+
+    Parameters
+    ----------
+    robot : Robot
+    model : {"exact", "paper"}
+        The kinematic model the motion layer predicts with.
+    options : MPCOptions, optional
+    scheduler : ScheduleSolver, optional
+        The mode layer's solver (tests pass one that fails, to exercise the fall-backs).
+    dt_s : float, optional
+        The control period (s), received from the plant; the motion NLPs step at it unless
+        ``options.motion.step_s`` says otherwise.
+    """
+
+    name = "mpc"
+
+    def __init__(self, robot: Robot, model: str = "exact", options: MPCOptions | None = None,
+                 scheduler: ScheduleSolver | None = None,
+                 dt_s: float = CONTROL_PERIOD_S) -> None:
+        self.robot = robot
+        self.model = model
+        self.options = options or MPCOptions()
+        self.dt_s = require_number(dt_s, "control period dt_s")
+        self.scheduler = scheduler or ScheduleSolver(max_cycles=self.options.max_cycles)
+        self.motion = MotionPlanner(robot, model, self.options.motion, dt_s=self.dt_s)
+        self.drive = MinTimeDrive(robot, model, self.options.drive, dt_s=self.dt_s)
+        # build every NLP now (once per process), not in the first control step that needs it
+        if self.options.min_time_drive:
+            self.drive.prepare()
+        for columns, mode in ((RIGID_COLUMNS, RIGID), ((0,), (1, 0)), ((1,), (0, 1))):
+            self.motion.prepare(columns, mode)
+        self._greedy = GreedyPlanner(robot, model, dt_s=self.dt_s)
+        self._kin = get_kinematics(robot, model)
+        self._V = wheel_functions(robot)
+        self._task: Task | None = None
+        self._cold: tuple[tuple[float, float], tuple[float, float]] | None = None
+
+    # -- state ---------------------------------------------------------------------------------
+
+    def reset(self, task: Task) -> None:
+        self._task = task
+        self._estimator = FibreThermal(self.robot)
+        self._heater = (0, 0)
+        self._t_last: float | None = None
+        self._plan: Schedule | None = None
+        self._t_plan = 0.0
+        self._t_attempt = 0.0
+        self._last_key: tuple | None = None
+        self._delay_cache: dict[tuple, tuple] = {}
+        self.motion.reset()
+        self.drive.reset()
+        self._motion_plan: tuple | None = None
+        self._omega = np.zeros(4)
+        self._greedy.reset(task)
+        self.schedules: list[tuple[float, Schedule]] = []
+
+    # -- helpers -------------------------------------------------------------------------------
+
+    def _errors(self, q: np.ndarray) -> np.ndarray:
+        assert self._task is not None
+        return error_vector(q, self._task.target_q)
+
+    def _needs(self, q: np.ndarray, stiffness: tuple[str, str]) -> tuple[tuple[bool, bool], bool]:
+        """Which segments still need bending, and whether the pose still needs driving.
+
+        A soft segment is done within ``curvature_margin`` of the tolerance; a segment that is
+        not soft cannot change its curvature, so an error within the tolerance itself is final
+        for it (a heating cycle of some 190 s is never spent on an error that already passes).
+        """
+        assert self._task is not None
+        tol = self._task.tol(self.robot)
+        opt = self.options
+        e = self._errors(q)
+        bend = tuple(bool(abs(e[3 + j]) > tol.curvature_per_m * (
+            opt.curvature_margin if stiffness[j] == "soft" else 1.0)) for j in (0, 1))
+        drive = bool(math.hypot(e[0], e[1]) > opt.pose_margin * tol.position_m
+                     or abs(e[2]) > opt.pose_margin * tol.orientation_rad)
+        return bend, drive  # type: ignore[return-value]
+
+    def _bend_time_s(self, q: np.ndarray, j: int) -> float:
+        """Seconds to bend segment j to its target by its own LU (Case 1) at the nominal speed."""
+        assert self._task is not None
+        target = self._task.target_q[3 + j]
+        mode = (1, 0) if j == 0 else (0, 1)
+        speed = (self.options.nominal_speed_fraction * self.robot.motors.max_wheel_speed_rad_s
+                 * self.robot.geometry.wheel_radius_m)
+        rates = []
+        for kappa in (q[3 + j], target):
+            qq = q.copy()
+            qq[3 + j] = kappa
+            rates.append(abs(float(self._kin.jacobian(qq, mode)[3 + j, j])))
+        rate = min(rates) * speed
+        if not rate > 0:
+            return math.inf
+        return abs(target - q[3 + j]) / rate + self.options.settle_s
+
+    def _drive_time_s(self, q: np.ndarray) -> float:
+        """Seconds to drive rigidly to the target pose at the nominal speeds."""
+        e = self._errors(q)
+        g = self.robot.geometry
+        speed = (self.options.nominal_speed_fraction * self.robot.motors.max_wheel_speed_rad_s
+                 * g.wheel_radius_m)
+        reach = g.middle_link_m / 2 + g.segment_length_m + g.h1_m  # farthest wheel from {b0}
+        return max(math.hypot(e[0], e[1]) / speed, abs(e[2]) * reach / speed) + (
+            self.options.settle_s)
+
+    def _delays(self, j: int, bend_s: float) -> tuple[float, float, float, float, float]:
+        """(pre, melt, hold, solidify, rigid_in) of segment j from the estimated state."""
+        est = self._estimator
+        th = self.robot.thermal
+        key = (j, round(float(est.temperature_c[j]), 1), round(float(est.melt_fraction[j]), 3),
+               est.stiffness[j], self._heater[j], round(bend_s, 0))
+        if key in self._delay_cache:
+            return self._delay_cache[key]
+        dt = self.options.prediction_step_s
+        state = est.stiffness[j]
+        sp_heat = np.array([th.soft_setpoint_c, th.soft_setpoint_c])
+        sp_cool = np.array([th.rigid_setpoint_c, th.rigid_setpoint_c])
+        limit = 10 * (th.melt_time_s + th.solidify_time_s)
+        sim = est.copy()
+        pre, melt = self._heat_until_molten(sim, j)
+        sim.step(sp_heat, max(bend_s, dt))  # heated on through the bend
+        after = sim.copy()
+        hold = time_until(after, sp_cool, lambda s: s.stiffness[j] != "soft", dt, limit)
+        solidify = hold + time_until(after, sp_cool, lambda s: s.stiffness[j] == "rigid", dt,
+                                     limit)
+        rigid_in = 0.0
+        if state != "rigid":
+            rigid_in = time_until(est.copy(), sp_cool, lambda s: s.stiffness[j] == "rigid", dt,
+                                  limit)
+        out = (pre, melt, hold, solidify, rigid_in)
+        self._delay_cache[key] = out
+        return out
+
+    def _problem(self, q: np.ndarray, needs_bend: tuple[bool, bool],
+                 needs_drive: bool) -> ScheduleProblem:
+        b0, b1 = (self._bend_time_s(q, j) if needs_bend[j] else 0.0 for j in (0, 1))
+        bend_s = (b0, b1)
+        delays = [self._delays(j, bend_s[j]) for j in (0, 1)]
+        pick = [(delays[0][i], delays[1][i]) for i in range(5)]
+        finite = all(math.isfinite(v) for row in pick for v in row) and all(
+            math.isfinite(b) for b in bend_s)
+        if not finite:
+            raise InputError("a thermal delay or a motion time is unbounded")
+        opt = self.options
+        drive_s = self._drive_time_s(q) if needs_drive else 0.0
+        horizon = 4.0 * (sum(pick[1]) + sum(pick[3]) + sum(pick[4]) + sum(bend_s) + drive_s) + 60
+        again = self._cold_delays() if opt.max_cycles > 1 else None
+        first = self._safe_first(q) if all(needs_bend) else None
+        return ScheduleProblem(
+            pre=pick[0], melt=pick[1], hold=pick[2], solidify=pick[3], rigid_in=pick[4],
+            heater_now=self._heater, bend_s=bend_s, drive_s=drive_s,
+            power_w=opt.heater_power_w, energy_weight_s_per_j=opt.energy_weight_s_per_j,
+            switch_cost_s=opt.switch_cost_s, horizon_s=horizon * opt.max_cycles,
+            pre_again=None if again is None else again[0],
+            melt_again=None if again is None else again[1],
+            first=first,
+        )
+
+    def _safe_first(self, q: np.ndarray) -> int | None:
+        """The segment to bend first when bending one and then the other (each along its own
+        curvature, the other held) runs the body into itself
+        (:func:`~twosr_mpc.model.collision.self_collision`) in one order but not in the other;
+        ``None`` when both orders are free (or both collide: the plant will stop it)."""
+        assert self._task is not None
+        target = self._task.target_q
+        free = []
+        for j in (0, 1):  # j first, then the other
+            mid = q.copy()
+            mid[3 + j] = target[3 + j]
+            end = mid.copy()
+            end[4 - j] = target[4 - j]
+            free.append(not any(self_collision(a + s * (b - a), self.robot) is not None
+                                for a, b in ((q, mid), (mid, end))
+                                for s in np.linspace(0.0, 1.0, _COLLISION_SAMPLES)))
+        return free.index(True) if free.count(True) == 1 else None
+
+    def _cold_delays(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """(pre, melt) of heating a segment at the room temperature: upper bounds for a later
+        cycle, which starts from a segment just solid and warmer."""
+        if self._cold is None:
+            (p0, m0), (p1, m1) = (self._heat_until_molten(FibreThermal(self.robot), j)
+                                  for j in (0, 1))
+            self._cold = ((p0, p1), (m0, m1))
+        return self._cold
+
+    def _heat_until_molten(self, sim: FibreThermal, j: int) -> tuple[float, float]:
+        """Heat segment j of sim (in place) until molten: (time it stays solid, time to be
+        molten), 0 for the first when it is not solid now."""
+        th = self.robot.thermal
+        sp_heat = np.array([th.soft_setpoint_c, th.soft_setpoint_c])
+        limit = 10 * (th.melt_time_s + th.solidify_time_s)
+        dt = self.options.prediction_step_s
+        pre = 0.0 if sim.stiffness[j] != "rigid" else time_until(
+            sim, sp_heat, lambda s: s.stiffness[j] != "rigid", dt, limit)
+        return pre, pre + time_until(sim, sp_heat, lambda s: s.stiffness[j] == "soft", dt, limit)
+
+    def _goal_radius(self, parts: tuple[str, ...]) -> float:
+        """The motion's goal radius in the robot's weighted units (one over its tolerances):
+        ``goal_radius`` of the task's tolerances, for the tightest of the parts named."""
+        assert self._task is not None
+        tol, unit = self._task.tol(self.robot), self.robot.tolerances
+        return self.options.goal_radius * min(getattr(tol, a) / getattr(unit, a) for a in parts)
+
+    def _motion(self, y: Measurement, q: np.ndarray, goal: np.ndarray,
+                columns: tuple[int, ...], mode: tuple[int, int]) -> np.ndarray:
+        """The motion NLP's input: re-solved once per NLP step, its plan followed in between
+        (the NLP is discretised at ``motion.step_s``, by default the control period)."""
+        step = self.motion.options.step
+        last = self._motion_plan
+        if last is not None and last[0] == (columns, mode) and y.t_s - last[1] < step - 1e-9:
+            return last[2].v
+        parts = (("position_m", "orientation_rad") if mode == RIGID else ("curvature_per_m",))
+        plan = self.motion.plan(q, goal, columns, mode, self._omega, self._goal_radius(parts))
+        self._motion_plan = ((columns, mode), y.t_s, plan)
+        return plan.v
+
+    def _move(self, q: np.ndarray, y: Measurement, needs_bend: tuple[bool, bool],
+              needs_drive: bool) -> np.ndarray:
+        assert self._task is not None
+        target = self._task.target_q
+        s0, s1 = y.stiffness
+        if s0 == "rigid" and s1 == "rigid" and needs_drive:
+            if self.options.min_time_drive:
+                radius = self._goal_radius(("position_m", "orientation_rad"))
+                drive = self.drive.plan(y.t_s, q, target, radius, self._omega,
+                                        self.motion.options.shift)
+                if drive is not None:
+                    self._motion_plan = None
+                    return drive.v_at(0.0)
+            return self._motion(y, q, np.r_[target[:3], q[3:]], RIGID_COLUMNS, RIGID)
+        self.drive.reset()
+        for j in (0, 1):
+            other = y.stiffness[1 - j]
+            if y.stiffness[j] == "soft" and other != "soft" and needs_bend[j]:
+                mode = (1, 0) if j == 0 else (0, 1)
+                goal = q.copy()
+                lim = curvature_limit(mode, self.robot.geometry)
+                goal[3 + j] = float(np.clip(target[3 + j], -lim, lim))
+                return self._motion(y, q, goal, (j,), mode)
+        self._motion_plan = None
+        return np.zeros(5)
+
+    # -- the step ------------------------------------------------------------------------------
+
+    def make_step(self, y: Measurement) -> Command:
+        if self._task is None:
+            raise RuntimeError("MPCPlanner.make_step called before reset(task)")
+        th = self.robot.thermal
+        if self._t_last is not None and y.t_s > self._t_last:
+            sp = np.array([th.soft_setpoint_c if h else th.rigid_setpoint_c
+                           for h in self._heater])
+            self._estimator.step(sp, y.t_s - self._t_last)
+        self._t_last = y.t_s
+        q = np.asarray(y.q, dtype=float)
+        needs_bend, needs_drive = self._needs(q, y.stiffness)
+        key = (y.stiffness, needs_bend, needs_drive)
+        due = (self._last_key is None or key != self._last_key
+               or y.t_s - self._t_attempt >= self.options.replan_period_s)
+        status = "mpc"
+        if due:
+            self._t_attempt = y.t_s
+            schedule = None
+            try:
+                schedule = self.scheduler.solve(self._problem(q, needs_bend, needs_drive))
+            except InputError:
+                schedule = None
+            if schedule is not None:
+                self._plan, self._t_plan = schedule, y.t_s
+                self.schedules.append((y.t_s, schedule))
+            elif self._plan is not None:
+                status = "shifted"
+            else:
+                status = "greedy"
+            self._last_key = key
+        elif self._plan is None:
+            status = "greedy"
+        if status == "greedy":
+            u = self._greedy.make_step(y)
+            self._heater = (int(u.sigma[0]), int(u.sigma[1]))
+            return Command(u.sigma, u.v, u.status, {"planner_status": "greedy"})
+        assert self._plan is not None
+        heater = list(self._plan.heater(y.t_s - self._t_plan))
+        for j in (0, 1):  # a segment being bent keeps its heat until the bend is done
+            if needs_bend[j] and y.stiffness[j] == "soft" and y.stiffness[1 - j] != "soft":
+                heater[j] = 1
+        self._heater = (heater[0], heater[1])
+        v = self._move(q, y, needs_bend, needs_drive)
+        if not np.all(np.isfinite(v)):
+            v = np.zeros(5)
+        # the wheel speeds this asks for (what the motors will be turning at the next step)
+        mode = RIGID if v[2:].any() else ((1, 0) if v[0] else (0, 1))
+        omega = np.asarray(self._V(q, mode)) @ v
+        self._omega = omega if np.all(np.isfinite(omega)) else np.zeros(4)
+        return Command(self._heater, v, info={"planner_status": status})

@@ -1,0 +1,160 @@
+"""The closed loop: the only place where time advances.
+
+::
+
+    x = estimator.reset(task, plant.reset(task.start_q))
+    while not done:
+        u = controller.make_step(x)
+        y = plant.make_step(u)
+        x = estimator.make_step(y)
+
+A task succeeds when the configuration is within tolerance and both segments are rigid (the
+shape locked). The interfaces are in :mod:`twosr_mpc.loop.interfaces`; this module knows no
+concrete plant, controller or estimator.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from twosr_mpc.config.params import Robot
+from twosr_mpc.config.tasks import Task, error_vector, task_error
+from twosr_mpc.errors import require_number
+from twosr_mpc.estimators import StateFeedback
+from twosr_mpc.loop.interfaces import Controller, Estimator, Measurement, Plant
+from twosr_mpc.loop.result import RunResult
+from twosr_mpc.loop.watchdog import ProgressWatchdog, WatchdogOptions
+from twosr_mpc.model.modes import motion_mode
+from twosr_mpc.model.wheels import wheel_functions
+
+__all__ = ["run", "MAX_TIME_S", "DEFAULT_MAX_TIME_S"]
+
+
+#: Longest simulated time of one task that may be asked for (s): a day, 4.3 million control
+#: periods of the default plant, where the shipped tasks take minutes; beyond it a time limit is
+#: a typo.
+MAX_TIME_S = 86400.0
+
+#: The simulated time limit of one task when none is given (s): that of ``twosr-mpc solve`` and
+#: of every bench run.
+DEFAULT_MAX_TIME_S = 3600.0
+
+
+def _commanded_peak(robot: Robot, y: Measurement, v: np.ndarray) -> float:
+    """The fastest wheel speed (rad/s) the command asks for in the measured stiffness state."""
+    mode, columns = motion_mode(y.stiffness)
+    if not columns:
+        return 0.0
+    allowed = np.zeros(5)
+    allowed[columns] = np.asarray(v, dtype=float)[columns]
+    omega = np.asarray(wheel_functions(robot)(y.q, mode)) @ allowed
+    return float(np.max(np.abs(omega))) if np.all(np.isfinite(omega)) else 0.0
+
+
+def _weighted_error(robot: Robot, q: np.ndarray, target: np.ndarray) -> float:
+    return float(np.linalg.norm(np.asarray(robot.weights) * error_vector(q, target)))
+
+
+def run(controller: Controller, task: Task, plant: Plant,
+        max_time_s: float = DEFAULT_MAX_TIME_S, watchdog: WatchdogOptions | None = None,
+        max_wall_s: float | None = None, estimator: Estimator | None = None) -> RunResult:
+    """Run one task in closed loop until it succeeds, fails or time runs out.
+
+    The controller acts on the estimator's output (``estimator``; by default
+    :class:`~twosr_mpc.estimators.StateFeedback`, the measurement itself); the watchdog and the
+    success check read the plant's measurement.
+
+    Statuses: ``"reached"`` (success), ``"max_time"``, a fault the plant detected
+    (``"thermistor_fault"``, ``"heater_fault"``, ``"transition_timeout"``), ``"stalled"`` (the
+    progress watchdog of :mod:`twosr_mpc.loop.watchdog`: the wheels were told to turn for
+    ``watchdog.window_s`` seconds and the measured error did not drop; or the controller says
+    so), ``"wall_time"`` (the run took more than ``max_wall_s`` seconds of wall time, when
+    given) or the controller's own (``"iteration_cap"``, ...). The trajectory up to the end is
+    always kept. ``max_time_s`` must be > 0 and at most :data:`MAX_TIME_S`.
+    """
+    require_number(max_time_s, "max_time", maximum=MAX_TIME_S)
+    if max_wall_s is not None:
+        require_number(max_wall_s, "max_wall")
+    wall_start = time.perf_counter()
+    dog = ProgressWatchdog(watchdog)
+    robot = plant.robot
+    tol = task.tol(robot)
+    target = task.target_q
+    if estimator is None:
+        estimator = StateFeedback()
+    controller.reset(task)
+    y = plant.reset(task.start_q)
+    x = estimator.reset(task, y)
+    ts, qs, stiff = [y.t_s], [y.q], [y.stiffness]
+    tele = {k: [v] for k, v in plant.telemetry().items()}
+    vs: list[np.ndarray] = []
+    omegas: list[np.ndarray] = []
+    compute: list[float] = []
+    planner_status: dict[str, int] = {}
+    saturated = 0
+    status = "max_time"
+    max_steps = int(math.ceil(max_time_s / plant.dt_s - 1e-9))
+    for step in range(max_steps + 1):
+        if y.fault is not None:
+            status = y.fault
+            break
+        if y.rigid and task_error(y.q, target).within(tol):
+            status = "reached"
+            break
+        if step == max_steps:
+            break
+        if max_wall_s is not None and time.perf_counter() - wall_start > max_wall_s:
+            status = "wall_time"
+            break
+        t0 = time.perf_counter()
+        u = controller.make_step(x)
+        compute.append(time.perf_counter() - t0)
+        used = u.info.get("planner_status")
+        if used is not None:
+            planner_status[used] = planner_status.get(used, 0) + 1
+        if u.status is not None:
+            status = u.status
+            break
+        moving = _commanded_peak(robot, y, u.v) > (
+            dog.options.moving_fraction * robot.motors.max_wheel_speed_rad_s)
+        y = plant.make_step(u)
+        x = estimator.make_step(y)
+        stalled = dog.update(plant.dt_s, _weighted_error(robot, y.q, target), moving)
+        saturated += int(plant.saturated)
+        vs.append(plant.last_v)
+        omegas.append(plant.last_omega)
+        ts.append(y.t_s)
+        qs.append(y.q)
+        stiff.append(y.stiffness)
+        for k, v in plant.telemetry().items():
+            tele[k].append(v)
+        if stalled:
+            status = "stalled"
+            break
+    vs.append(np.zeros(5))
+    omegas.append(np.zeros(4))
+    success = status == "reached"
+    return RunResult(
+        task=task,
+        planner=controller.name,
+        model=plant.model,
+        plant=plant.name,
+        robot_name=robot.name,
+        status=status,
+        success=success,
+        task_time_s=float(ts[-1]) if success else math.nan,
+        t=np.asarray(ts),
+        q=np.asarray(qs),
+        stiffness=list(stiff),
+        v=np.asarray(vs),
+        wheel_speed_rad_s=np.asarray(omegas),
+        compute_s=np.asarray(compute),
+        telemetry={k: np.asarray(v) for k, v in tele.items()},
+        saturated_steps=saturated,
+        heater_energy_j=float(plant.heater_energy_j),
+        planner_status=planner_status,
+        final_error=task_error(qs[-1], target),
+    )

@@ -1,0 +1,234 @@
+"""Plants that the closed loop drives: the ideal kinematic plant and the full thermal plant.
+
+Both take a :class:`~twosr_mpc.loop.interfaces.Command` (requested stiffness and input v) and
+return a :class:`~twosr_mpc.loop.interfaces.Measurement` one control period later.
+
+:class:`IdealPlant`
+    The paper's model: a requested stiffness takes effect at once; the input is scaled down
+    uniformly to the wheels' speed limit.
+:class:`ThermalPlant`
+    Stiffness is thermal: the requested stiffness sets each segment's heater set-point, and
+    each segment is rigid, soft or transitioning as its alloy's melt fraction says. A segment
+    bends only when fully molten, the robot drives rigidly only while every segment is fully
+    solid, and nothing moves a transitioning segment (a soft segment next to a transitioning one
+    may still be bent by its own LU, which loads nothing else). The commanded v goes through the
+    wheel-allocation QP (motor speed and acceleration limits), the wheels may slip (seeded noise),
+    and the motion follows from the wheel speeds through V+ and J.
+
+Faults end the task with a named status (``Measurement.fault``): ``"thermistor_fault"`` (a
+reading at or beyond its range), ``"heater_fault"`` (heating requested but the temperature does
+not rise), ``"transition_timeout"`` (a segment's transition overran its time limit),
+``"lu_collision"`` (a bend would curl an LU block into the other block, into the other half's
+segment or links, or the two segments across each other
+(:func:`~twosr_mpc.model.collision.self_collision`): the motion is stopped where they touch, in both
+plants).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
+from twosr_mpc.errors import InputError, require_count, require_number
+from twosr_mpc.loop.interfaces import Command, Measurement
+from twosr_mpc.model.kinematics import get_kinematics
+from twosr_mpc.model.modes import RIGID, motion_mode
+from twosr_mpc.model.thermal import FibreThermal, transition_times
+from twosr_mpc.model.wheels import wheel_functions
+from twosr_mpc.plants.allocation import WheelAllocator
+from twosr_mpc.plants.faults import FaultSpec
+from twosr_mpc.plants.stepping import check_dt, collides, move_step
+
+__all__ = ["ThermalPlant", "PlantOptions", "MAX_SLIP_SIGMA"]
+
+
+#: A reading this close below the melting point counts as the melting plateau, where a heating
+#: segment's temperature stays flat while the alloy melts (so no heater fault is declared).
+_PLATEAU_BAND_C = 1.5
+
+#: Largest relative wheel-slip noise (standard deviation): at 1 a wheel already runs backwards on
+#: 16 % of the steps; beyond it the "slip" is no longer a perturbation of the commanded motion.
+MAX_SLIP_SIGMA = 1.0
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """Settings of :class:`ThermalPlant`.
+
+    Attributes
+    ----------
+    dt_s : float
+        Control period (s).
+    slip_sigma : float
+        Wheel slip: each wheel's effective speed is ``omega (1 + slip_sigma n)``, n ~ N(0, 1)
+        drawn each step from a generator seeded with ``seed``; from 0 to :data:`MAX_SLIP_SIGMA`.
+    seed : int
+        Seed of the slip noise, an integer >= 0.
+    transition_timeout_factor : float
+        A transition may take this many times its nominal duration (from the thermal model)
+        before the task stops with ``"transition_timeout"``.
+    heater_check_s, heater_min_rise_c : float
+        Heating requested for ``heater_check_s`` with a reading that rose less than
+        ``heater_min_rise_c``, the segment not soft and the reading below the melting plateau,
+        stops the task with ``"heater_fault"``.
+    faults : tuple of FaultSpec
+        Injected faults.
+    """
+
+    dt_s: float = CONTROL_PERIOD_S
+    slip_sigma: float = 0.0
+    seed: int = 0
+    transition_timeout_factor: float = 2.0
+    heater_check_s: float = 30.0
+    heater_min_rise_c: float = 1.0
+    faults: tuple[FaultSpec, ...] = ()
+
+    def __post_init__(self) -> None:
+        check_dt(self.dt_s)
+        require_number(self.slip_sigma, "slip_sigma", strict=False, maximum=MAX_SLIP_SIGMA)
+        require_count(self.seed, "seed")
+        for name in ("transition_timeout_factor", "heater_check_s", "heater_min_rise_c"):
+            require_number(getattr(self, name), name)
+
+
+class ThermalPlant:
+    """The full plant: thermal segments, wheel allocation under motor limits, slip, faults.
+
+    Parameters
+    ----------
+    robot : Robot
+    model : {"exact", "paper"}
+        Kinematic model that moves the robot.
+    options : PlantOptions, optional
+    """
+
+    name = "thermal"
+
+    def __init__(self, robot: Robot, model: str = "exact",
+                 options: PlantOptions | None = None) -> None:
+        self.robot = robot
+        self.model = model
+        self.options = options or PlantOptions()
+        self.dt_s = self.options.dt_s
+        self._kin = get_kinematics(robot, model)
+        self._V = wheel_functions(robot)
+        self._allocator = WheelAllocator(robot)
+        times = transition_times(robot, robot.thermal.ambient_c)
+        self._nominal_s = {"soft": float(times["melt_s"]), "rigid": float(times["solidify_s"])}
+        self.reset(np.zeros(5))
+
+    def reset(self, q0: np.ndarray, sigma0: tuple[int, int] = RIGID) -> Measurement:
+        if tuple(sigma0) != RIGID:
+            raise InputError("the thermal plant starts with both segments rigid")
+        self.t_s = 0.0
+        self.q = np.asarray(q0, dtype=float).copy()
+        self.thermal = FibreThermal(self.robot)
+        self._rng = np.random.default_rng(self.options.seed)
+        self._pending_faults = sorted(self.options.faults, key=lambda f: f.at_s)
+        self._stalled = np.zeros(4, dtype=bool)
+        self._requested = ["rigid", "rigid"]
+        self._request_since = [0.0, 0.0]
+        self._heat_start_c = [float(c) for c in self.thermal.measured_c]
+        self.last_v = np.zeros(5)
+        self.last_omega = np.zeros(4)  # the wheels' effective speeds (after slip and stalls)
+        self._omega_motor = np.zeros(4)  # the speeds the motors were commanded
+        self.saturated = False
+        self.fault: str | None = None
+        return self.measure()
+
+    @property
+    def heater_energy_j(self) -> float:
+        """Electrical energy spent in both heaters so far (J)."""
+        return float(np.sum(self.thermal.heater_energy_j))
+
+    def telemetry(self) -> dict[str, np.ndarray]:
+        """Per-step thermal signals to record: true and measured temperatures, melt fractions,
+        heater currents (each shape (2,))."""
+        th = self.thermal
+        return {
+            "temperature_c": np.array(th.temperature_c, dtype=float),
+            "measured_c": np.array(th.measured_c, dtype=float),
+            "melt_fraction": np.array(th.melt_fraction, dtype=float),
+            "heater_current_a": np.array(th.heater_current_a, dtype=float),
+        }
+
+    def measure(self) -> Measurement:
+        return Measurement(self.t_s, self.q.copy(), self.thermal.stiffness,
+                           np.array(self.thermal.measured_c, dtype=float), self.fault)
+
+    def _inject_due_faults(self) -> None:
+        while self._pending_faults and self._pending_faults[0].at_s <= self.t_s + 1e-12:
+            f = self._pending_faults.pop(0)
+            if f.kind == "wheel_stall":
+                self._stalled[f.index] = True
+            else:
+                self.thermal.inject(f.index, f.kind)
+
+    def _move(self, u: Command) -> None:
+        mode, cols = motion_mode(self.thermal.stiffness)
+        v_cmd = np.zeros(5)
+        cmd = np.asarray(u.v, dtype=float)
+        if np.all(np.isfinite(cmd)):
+            v_cmd[cols] = cmd[cols]
+        self.saturated = False
+        if not cols:
+            self.last_v, self.last_omega, self._omega_motor = np.zeros(5), np.zeros(4), np.zeros(4)
+            return
+        vmat = np.asarray(self._V(self.q, mode))
+        mask = np.zeros(5)
+        mask[cols] = 1.0
+        vmat = vmat * mask  # inputs the state does not allow drive no wheel
+        alloc = self._allocator.allocate(vmat, v_cmd, self._omega_motor, self.dt_s)
+        self.saturated = bool(alloc.saturated)
+        self._omega_motor = np.asarray(alloc.omega, dtype=float)
+        omega_eff = self._omega_motor.copy()
+        if self.options.slip_sigma > 0:
+            omega_eff *= 1.0 + self.options.slip_sigma * self._rng.standard_normal(4)
+        omega_eff[self._stalled] = 0.0
+        v_act = np.zeros(5)
+        v_act[cols] = np.linalg.pinv(vmat[:, cols]) @ omega_eff
+        q_next = move_step(self._kin, self.robot, self.q, mode, v_act, self.dt_s)
+        if collides(self.robot, self.q, q_next):
+            self.fault = "lu_collision"
+        elif np.all(np.isfinite(q_next)):
+            self.q = q_next
+        self.last_v, self.last_omega = v_act, omega_eff
+
+    def _monitor(self, requested: list[str]) -> None:
+        opt = self.options
+        if any(self.thermal.sensor_fault):
+            self.fault = "thermistor_fault"
+            return
+        for j in (0, 1):
+            if requested[j] != self._requested[j]:
+                self._requested[j] = requested[j]
+                self._request_since[j] = self.t_s
+                self._heat_start_c[j] = float(self.thermal.measured_c[j])
+            state = self.thermal.stiffness[j]
+            elapsed = self.t_s - self._request_since[j]
+            measured = float(self.thermal.measured_c[j])
+            below_melting = measured < self.robot.thermal.melting_point_c - _PLATEAU_BAND_C
+            if (requested[j] == "soft" and state != "soft" and elapsed >= opt.heater_check_s
+                    and below_melting):  # on the melting plateau the reading rightly stays flat
+                if measured - self._heat_start_c[j] < opt.heater_min_rise_c:
+                    self.fault = "heater_fault"
+                    return
+            if state != requested[j] and elapsed > (
+                    opt.transition_timeout_factor * self._nominal_s[requested[j]]):
+                self.fault = "transition_timeout"
+                return
+
+    def make_step(self, u: Command) -> Measurement:
+        self._inject_due_faults()
+        self._move(u)
+        requested = ["soft" if int(s) else "rigid" for s in u.sigma]
+        th = self.robot.thermal
+        setpoints = np.array([th.soft_setpoint_c if r == "soft" else th.rigid_setpoint_c
+                              for r in requested])
+        self.thermal.step(setpoints, self.dt_s)
+        self.t_s += self.dt_s
+        self._monitor(requested)
+        return self.measure()
+
