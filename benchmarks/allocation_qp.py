@@ -31,6 +31,7 @@ import numpy as np
 import osqp
 
 from twosr_mpc import load_robot
+from twosr_mpc.config.params import CONTROL_PERIOD_S
 from twosr_mpc.model.modes import MODES, RIGID
 from twosr_mpc.model.wheels import configuration_matrix
 from twosr_mpc.plants.allocation import WheelAllocator, default_weights, uniform_scaling
@@ -237,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--dt", type=float, default=0.02, help="control period (s)")
+    ap.add_argument("--dt", type=float, default=CONTROL_PERIOD_S, help="control period (s)")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = ap.parse_args(argv)
     result = run(args.steps, args.seed, args.dt)

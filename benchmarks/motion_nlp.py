@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from twosr_mpc import load_robot
+from twosr_mpc.config.params import CONTROL_PERIOD_S
 from twosr_mpc.controllers.mpc.motion import HESSIANS, MotionOptions, MotionPlanner
 from twosr_mpc.model.kinematics import MODELS, get_kinematics
 from twosr_mpc.model.modes import RIGID, mode_name
@@ -127,7 +128,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=3)
     ap.add_argument("--steps", type=int, default=30)
-    ap.add_argument("--dt", type=float, default=0.02)
+    ap.add_argument("--dt", type=float, default=CONTROL_PERIOD_S)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--models", default=",".join(MODELS))
     ap.add_argument("--hessian", default="exact", choices=HESSIANS)

@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from twosr_mpc import load_robot
+from twosr_mpc.config.params import CONTROL_PERIOD_S
 from twosr_mpc.controllers.mpc.drive import DriveOptions, MinTimeDrive
 from twosr_mpc.controllers.mpc.motion import MotionOptions, MotionPlanner
 from twosr_mpc.controllers.mpc.schedule import ScheduleSolver
@@ -70,8 +71,8 @@ def main() -> None:
     print("| horizon N | rigid drive median (ms) | p95 | Case-1 bend median (ms) | p95 |")
     print("|---|---|---|---|---|")
     for n in (10, 25, 50, 100):
-        opts = MotionOptions(horizon=n, step_s=0.02, stage_cost="norm", accel_limit=True,
-                             max_cpu_s=1.0)
+        opts = MotionOptions(horizon=n, step_s=CONTROL_PERIOD_S, stage_cost="norm",
+                             accel_limit=True, max_cpu_s=1.0)
         row = []
         for goal, cols, sigma in ((drive_goal, (2, 3, 4), RIGID), (bend_goal, (0,), (1, 0))):
             planner = MotionPlanner(robot, options=opts)

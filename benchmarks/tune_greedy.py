@@ -29,6 +29,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import math
 import platform
@@ -39,6 +40,7 @@ import numpy as np
 
 from twosr_mpc import load_robot
 from twosr_mpc.analysis.bounds import task_time_lower_bound
+from twosr_mpc.config.params import CONTROL_PERIOD_S
 from twosr_mpc.config.random_tasks import random_tasks
 from twosr_mpc.config.suites import default_suites
 from twosr_mpc.controllers import GreedyOptions, GreedyPlanner
@@ -48,7 +50,7 @@ from twosr_mpc.plants.thermal import ThermalPlant
 
 DEFAULT_GAINS = (1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
 DEFAULT_MIN_PROGRESS = (0.05, 0.1, 0.2, 0.5, 1.0, 2.0)
-DEFAULT_STEP_S = (0.02,)
+DEFAULT_STEP_S = (CONTROL_PERIOD_S,)
 MODEL = "exact"
 
 _ROBOT = None
@@ -66,9 +68,10 @@ def run_one(job: tuple) -> dict:
     gain, min_progress, step_s, task, max_time_s = job
     robot = _robot()
     options = GreedyOptions(gain_per_s=gain, step_s=step_s, min_progress_per_s=min_progress)
-    planner = GreedyPlanner(robot, MODEL, options)
+    plant = ThermalPlant(robot, MODEL)
+    planner = GreedyPlanner(robot, MODEL, options, dt_s=plant.dt_s)
     t0 = time.perf_counter()
-    res = run(planner, task, ThermalPlant(robot, MODEL), max_time_s)
+    res = run(planner, task, plant, max_time_s)
     return {
         "gain_per_s": gain,
         "min_progress_per_s": min_progress,
@@ -182,7 +185,8 @@ def main(argv: list[str] | None = None) -> int:
 
     rows = summarise(runs, names)
     best = best_row(rows)
-    default = GreedyOptions()
+    # the defaults, with the prediction step they resolve to (the plant's control period)
+    default = dataclasses.replace(GreedyOptions(), step_s=CONTROL_PERIOD_S)
     print()
     lower = {t.name: task_time_lower_bound(t, robot, MODEL).total_s for t in tasks}
     print(table(rows, names, best, default, lower))

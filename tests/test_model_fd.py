@@ -1,9 +1,10 @@
 """Every AD-derived quantity of the package against finite differences of closed-form geometry.
 
 The package differentiates its CasADi geometry by automatic differentiation; the reference
-(:mod:`twosr_mpc.testing.reference`) is plain numpy written from DESIGN.md alone. Here the two meet
-at seeded random configurations that include kappa = 0 exactly, |kappa| within 1e-3 1/m of the
-limit 2 pi / l, the paper model's smoothing zone |kappa l| ~ eps, and mixtures of these.
+(:mod:`twosr_mpc.testing.reference`) is plain numpy written from docs/design.md §2-3 alone.
+Here the two meet at seeded random configurations that include kappa = 0 exactly, |kappa|
+within 1e-3 1/m of the limit 2 pi / l, the paper model's smoothing zone |kappa l| ~ eps, and
+mixtures of these.
 
 Tolerances are the named constants below; each says why it has its size.
 """

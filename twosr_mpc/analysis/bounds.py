@@ -47,9 +47,10 @@ fully molten for at least ``b_j`` seconds of steps, and (3) be fully solid again
   columns), so their rates add: this is larger than ``omega_max rho_w / min |lever|`` and is the
   valid rate. Paper model: ``K_k`` grows with ``|kappa|``, so its maximum is at the largest
   curvature; ``K_I + K_II`` (one soft) or ``2 K_III`` (both soft). The curvature must travel at
-  least ``d_j = |kappa_target_j - kappa_start_j| - tol_kappa``; one exception is the plant's Case 3
-  clip, which sets ``|kappa| > pi / l`` to ``+-pi / l`` at once, so from such a start ``d_j`` is
-  the smaller of the direct distance and the distance from ``sign(kappa) pi / l``. So ``b_j = d_j /
+  least ``d_j = |kappa_target_j - kappa_start_j| - tol_kappa``. From a start beyond ``pi / l``
+  ``d_j`` is taken as the smaller of the direct distance and the distance from ``sign(kappa) pi /
+  l`` (an earlier plant clipped such a curvature to the limit at once in Case 3; the plant now
+  keeps it, so the smaller distance only makes the bound looser, never invalid). So ``b_j = d_j /
   kappa_dot_max_j`` (rounded up to whole steps).
 * (3) From the last molten sample on, the alloy must solidify. At a molten sample the alloy is
   at or above its liquidus, and the coil and the rod (the heat source and its core, whose only
@@ -425,8 +426,9 @@ def bend_distance(kappa_start: float, kappa_target: float, robot: Robot,
                   tolerance: float) -> float:
     """The least curvature travel (1/m) that brings a segment within ``tolerance`` of the target.
 
-    The plant's Case 3 clip moves ``|kappa| > pi / l`` to ``sign(kappa) pi / l`` at once; from
-    such a start the travel may begin there instead.
+    From a start beyond ``pi / l`` the travel may begin at ``sign(kappa) pi / l`` instead (an
+    earlier plant clipped such a curvature there at once in Case 3; the plant now keeps it, so
+    this only makes the bound looser).
     """
     direct = abs(kappa_target - kappa_start)
     lim = robot.geometry.kappa_max_both_per_m

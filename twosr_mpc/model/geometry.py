@@ -7,8 +7,8 @@ Two layers:
 * numeric functions (``wheel_positions``, ``wheel_headings``, ``end_frames``, ...) that evaluate
   CasADi Functions built once per robot and cached.
 
-Conventions (DESIGN.md §2): the body frame {b0} sits at the middle of the middle link, its x axis
-from the LU1 side to the LU2 side; positive curvatures curl both ends towards +y. The segment
+Conventions (docs/design.md §2): the body frame {b0} sits at the middle of the middle link, its
+x axis from the LU1 side to the LU2 side; positive curvatures curl both ends towards +y. The segment
 formulas use ``sin(a)/k = l sinc(a)`` and ``(1 - cos a)/k = l a sinc(a/2)^2 / 2`` so that nothing
 is divided by a curvature.
 """

@@ -8,7 +8,8 @@
     vanishes the wheel cannot bend the segment: the rate is bounded by
     ``kinematics.singular_lever_m2`` and :func:`integrate` stops with status ``"singular"``.
 ``paper``
-    The paper's log-spiral fits (:mod:`twosr_mpc.model.spiral`), typos corrected (DESIGN.md §3).
+    The paper's log-spiral fits (:mod:`twosr_mpc.model.spiral`), typos corrected
+    (docs/design.md §3).
 
 Columns of J: ``v = [v1, v2, u0, v0, r0]``; rows: ``q = [x, y, phi, kappa1, kappa2]``. With
 sigma = (s1, s2) the mode indicators are products (f10 = s1 (1 - s2), ...), so the same CasADi

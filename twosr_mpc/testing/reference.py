@@ -2,9 +2,9 @@
 
 This module is deliberately written without CasADi and without the package's CasADi code
 (:mod:`twosr_mpc.model.geometry`, :mod:`twosr_mpc.model.wheels`, :mod:`twosr_mpc.model.spiral`,
-:mod:`twosr_mpc.model.kinematics`): it re-derives everything from the formulas of DESIGN.md §2-3 so
-that the tests can compare two implementations that share nothing but the robot parameters, and
-so that the benchmarks have a plain-numpy baseline to time CasADi against.
+:mod:`twosr_mpc.model.kinematics`): it re-derives everything from the formulas of docs/design.md
+§2-3 so that the tests can compare two implementations that share nothing but the robot
+parameters, and so that the benchmarks have a plain-numpy baseline to time CasADi against.
 
 What is here:
 
@@ -20,8 +20,8 @@ by central finite differences of this module's own closed-form numpy geometry
 (``derivative="fd"``). The two are independent of each other as well, so the tests can check
 the analytic formulas against finite differences too.
 
-Conventions (DESIGN.md §2): ``q = [x, y, phi, kappa1, kappa2]``, ``sigma = (s1, s2)`` with 0 rigid
-and 1 soft, ``v = [v1, v2, u0, v0, r0]``; wheel i (1-4) sits on segment 1, 1, 2, 2.
+Conventions (docs/design.md §2): ``q = [x, y, phi, kappa1, kappa2]``, ``sigma = (s1, s2)`` with 0
+rigid and 1 soft, ``v = [v1, v2, u0, v0, r0]``; wheel i (1-4) sits on segment 1, 1, 2, 2.
 """
 
 from __future__ import annotations
@@ -126,7 +126,7 @@ def _sinc(alpha: float) -> float:
 def _along_across(kappa: float, l_seg: float) -> tuple[float, float]:
     """(sin(alpha) / kappa, (1 - cos(alpha)) / kappa) with alpha = kappa l, never dividing by kappa.
 
-    Uses sin(a)/k = l sinc(a) and (1 - cos a)/k = l a sinc(a/2)^2 / 2 (DESIGN.md §2).
+    Uses sin(a)/k = l sinc(a) and (1 - cos a)/k = l a sinc(a/2)^2 / 2 (docs/design.md §2).
     """
     alpha = kappa * l_seg
     return l_seg * _sinc(alpha), l_seg * alpha * _sinc(alpha / 2.0) ** 2 / 2.0
@@ -275,8 +275,8 @@ def wheel_headings(q: object, robot: Robot) -> np.ndarray:
     Returns
     -------
     ndarray, shape (4,)
-        psi of wheels 1-4 in rad. phi is not included (DESIGN.md §2): add ``q[2]`` for the world
-        headings.
+        psi of wheels 1-4 in rad. phi is not included (docs/design.md §2): add ``q[2]`` for the
+        world headings.
     """
     qa = _q(q)
     l_seg = robot.geometry.segment_length_m
@@ -633,7 +633,7 @@ def _paper_soft(q: np.ndarray, mode: tuple[int, int], robot: Robot, derivative: 
         return spiral_heading_rate(kappa, k, robot)
 
     cols = np.zeros((5, 2))
-    # eq. 18 as DESIGN.md §3 writes it, row by row
+    # eq. 18 as docs/design.md §3 writes it, row by row
     cols[3] = (f10 * kk(k1, 1) + f11 * kk(k1, 3), f10 * kk(k1, 2) + f11 * kk(k1, 3))
     cols[4] = (f01 * kk(k2, 2) + f11 * kk(k2, 3), f01 * kk(k2, 1) + f11 * kk(k2, 3))
     cols[2] = (-f01 * ph(k2, 2) - f11 * ph(k2, 3), f10 * ph(k1, 2) + f11 * ph(k1, 3))
@@ -660,7 +660,7 @@ def jacobian(q: object, sigma: object, robot: Robot, model: str = "exact", *,
     ``lever = e_i . d p_wi / d kappa`` bounded in magnitude from below by
     ``robot.kinematics.singular_lever_m2`` with its sign kept; body still (Case 1), the still LU's
     end frame fixed in the world (Case 2), or both curvatures at the same rate with the other LU
-    still (Case 3). ``paper``: DESIGN.md §3's corrected eq. 18 with the log-spiral fits.
+    still (Case 3). ``paper``: docs/design.md §3's corrected eq. 18 with the log-spiral fits.
 
     Parameters
     ----------
