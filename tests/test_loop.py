@@ -208,3 +208,20 @@ def test_solve_defaults_to_the_mpc_like_the_command_line():
     assert default == PLANNERS[0] == "mpc"
     args = build_parser().parse_args(["solve", "--case", "paper-1"])
     assert args.planner == default
+
+
+#: The numeric spiral radius against the symbolic one through CasADi: rounding only.
+RADIUS_ROUNDING = 1e-15
+
+
+def test_one_spiral_radius(robot):
+    from twosr_mpc.model.spiral import rho_sym, spiral_radius_m
+
+    eps = robot.spiral.abs_smoothing_rad
+    length = robot.geometry.segment_length_m
+    for kappa in (-40.0, 0.0, 3.0, 60.0):
+        smoothed = math.sqrt((kappa * length) ** 2 + eps**2) - eps
+        for k in (1, 2, 3):
+            assert spiral_radius_m(smoothed, k, robot) == pytest.approx(
+                float(rho_sym(kappa, k, robot)), rel=RADIUS_ROUNDING, abs=0)
+    assert spiral_radius_m(0.5, 1, robot) > spiral_radius_m(1.0, 1, robot)  # shrinks as it bends

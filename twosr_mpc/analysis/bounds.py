@@ -125,6 +125,7 @@ from twosr_mpc.config.tasks import Task, wrap_angle
 from twosr_mpc.errors import InputError
 from twosr_mpc.model.kinematics import LEVERS, check_model, get_kinematics
 from twosr_mpc.model.modes import RIGID
+from twosr_mpc.model.spiral import spiral_radius_m
 from twosr_mpc.model.thermal import MELT_EPS, FibreThermal, time_until, transition_times
 from twosr_mpc.model.wheels import wheel_functions
 
@@ -415,8 +416,7 @@ def curvature_rate_limit(robot: Robot, segment: int, model: str = "exact") -> fl
     alpha = g.kappa_max_per_m * KAPPA_GRID_MARGIN * g.segment_length_m  # unsmoothed |kappa l|
 
     def k_rate(k: int) -> float:  # K_k at the largest curvature (it grows with |kappa|)
-        rho = sp.a_over_l[k] * g.segment_length_m * math.exp(-sp.b_abs[k] * (alpha / sp.m[k]
-                                                                            + math.pi))
+        rho = spiral_radius_m(alpha, k + 1, robot)
         return sp.m[k] / (g.segment_length_m * rho)
 
     return speed * max(k_rate(0) + k_rate(1), 2.0 * k_rate(2))

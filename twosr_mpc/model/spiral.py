@@ -16,12 +16,15 @@ d rho / d kappa, which would make the body-position rows of J jump there.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import casadi as ca
 
 from twosr_mpc.config.params import Robot
 
-__all__ = ["rho_sym", "curvature_rate_sym", "heading_rate_sym", "body_position_derivative_sym"]
+__all__ = ["rho_sym", "spiral_radius_m", "curvature_rate_sym", "heading_rate_sym",
+           "body_position_derivative_sym"]
 
 
 def _abs_alpha(kappa, robot: Robot):
@@ -30,12 +33,32 @@ def _abs_alpha(kappa, robot: Robot):
     return ca.sqrt(alpha**2 + eps**2) - eps
 
 
-def rho_sym(kappa, k: int, robot: Robot):
-    """Spiral radius rho_k(kappa) in metres, k = 1, 2, 3 for spirals I, II, III."""
+def _radius(abs_alpha: Any, k: int, robot: Robot, exp: Callable[[Any], Any]) -> Any:
+    """rho_k = a_k exp(-|b_k| (|alpha| / m_k + pi)) for a bend angle's magnitude |alpha|."""
     sp, l_seg = robot.spiral, robot.geometry.segment_length_m
     a = sp.a_over_l[k - 1] * l_seg
     b, m = sp.b_abs[k - 1], sp.m[k - 1]
-    return a * ca.exp(-b * (_abs_alpha(kappa, robot) / m + math.pi))
+    return a * exp(-b * (abs_alpha / m + math.pi))
+
+
+def rho_sym(kappa, k: int, robot: Robot):
+    """Spiral radius rho_k(kappa) in metres, k = 1, 2, 3 for spirals I, II, III."""
+    return _radius(_abs_alpha(kappa, robot), k, robot, ca.exp)
+
+
+def spiral_radius_m(abs_alpha_rad: float, k: int, robot: Robot) -> float:
+    """Spiral radius rho_k (m) at a bend angle's magnitude ``|kappa l|``, unsmoothed, as a float.
+
+    Parameters
+    ----------
+    abs_alpha_rad : float
+        ``|kappa l|`` (rad), >= 0.
+    k : {1, 2, 3}
+        Spiral I, II or III.
+    robot : Robot
+        Supplies the fits (``[spiral]``) and the segment length.
+    """
+    return float(_radius(abs_alpha_rad, k, robot, math.exp))
 
 
 def curvature_rate_sym(kappa, k: int, robot: Robot):
