@@ -13,8 +13,12 @@ from matplotlib.animation import PillowWriter, writers
 from matplotlib.patches import Circle
 from PIL import Image, ImageSequence
 
+import twosr_mpc.loop.result as result_schema
 from twosr_mpc import ConfigError, InputError
 from twosr_mpc.config.suites import find_case
+from twosr_mpc.config.tasks import Task, task_error
+from twosr_mpc.fileio import jsonable
+from twosr_mpc.loop.result import RunResult
 from twosr_mpc.simulate import solve
 from twosr_mpc.viz import animation
 from twosr_mpc.viz.animation import AnimationInfo, animate, frame_times, load_result
@@ -38,21 +42,20 @@ def synthetic_result(n: int = 201, thermal: bool = True) -> dict:
     vss2 = np.where(s < 0.25, "rigid", np.where(s < 0.3, "transitioning",
                                                 np.where(s < 0.5, "soft", "transitioning")))
     vss2[s >= 0.75] = "rigid"
-    stiffness = [["rigid", str(v)] for v in vss2]
-    traj = {
-        "t": t.tolist(),
-        "q": q.tolist(),
-        "sigma": [[0, int(v != "rigid")] for v in vss2],
-        "stiffness": stiffness,
-    }
+    stiffness = [("rigid", str(v)) for v in vss2]
+    telemetry = {}
     if thermal:
         temp2 = 22.0 + 43.0 * np.clip(s / 0.3, 0, 1) - 40.0 * np.clip((s - 0.5) / 0.25, 0, 1)
-        traj["temperature_c"] = np.column_stack([np.full(n, 22.0), temp2]).tolist()
-        traj["melt_fraction"] = np.column_stack(
-            [np.zeros(n), (vss2 == "soft") + 0.5 * (vss2 == "transitioning")]).tolist()
-    return {"success": True, "status": "reached", "planner": "mpc",
-            "task": {"name": "synthetic", "start": start.tolist(), "target": target.tolist()},
-            "trajectory": traj}
+        telemetry["temperature_c"] = np.column_stack([np.full(n, 22.0), temp2])
+        telemetry["melt_fraction"] = np.column_stack(
+            [np.zeros(n), (vss2 == "soft") + 0.5 * (vss2 == "transitioning")])
+    res = RunResult(
+        task=Task("synthetic", tuple(start), tuple(target)), planner="mpc", model="exact",
+        plant="thermal" if thermal else "ideal", robot_name="prototype", status="reached",
+        success=True, task_time_s=float(t[-1]), t=t, q=q, stiffness=stiffness,
+        v=np.zeros((n, 5)), wheel_speed_rad_s=np.zeros((n, 4)), compute_s=np.full(n - 1, 1e-3),
+        telemetry=telemetry, final_error=task_error(q[-1], target))
+    return jsonable(res.to_dict())  # as read back from a solve --json file
 
 
 def gif_frames(path) -> tuple[int, tuple[int, int]]:
@@ -77,6 +80,7 @@ def test_frame_times_uniform_with_both_ends():
     assert uneven.size == 12 and speed == pytest.approx(10.5 / 11)
 
 
+@pytest.mark.closed_loop
 def test_gif_has_expected_frames_and_size(tmp_path, robot):
     out = tmp_path / "run.gif"
     info = animate(synthetic_result(), robot, out, fps=5.0, speed=25.0,
@@ -89,11 +93,11 @@ def test_gif_has_expected_frames_and_size(tmp_path, robot):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.gif"]  # no temporary file left
 
 
+@pytest.mark.closed_loop
 def test_max_frames_caps_and_replaces_old_file(tmp_path, robot):
     out = tmp_path / "run.gif"
     out.write_bytes(b"old")
     result = synthetic_result(thermal=False)
-    del result["trajectory"]["stiffness"]  # falls back to sigma
     info = animate(result, robot, out, fps=10.0, speed=1.0, max_frames=7, size_px=SMALL)
     assert info.frames == 7 and info.speed == pytest.approx(DURATION_S * 10.0 / 6)
     assert gif_frames(out) == (7, SMALL)
@@ -105,6 +109,7 @@ def test_single_sample_makes_one_frame(tmp_path, robot):
     assert gif_frames(tmp_path / "one.gif") == (1, SMALL)
 
 
+@pytest.mark.closed_loop
 def test_run_result_of_a_short_task(tmp_path, robot):
     res = solve(find_case("paper-1", robot), robot, "greedy", plant="ideal")
     assert res.success
@@ -116,6 +121,7 @@ def test_run_result_of_a_short_task(tmp_path, robot):
     assert info_json.frames == 3
 
 
+@pytest.mark.closed_loop
 def test_overlay_called_once_per_frame_and_its_artists_removed(tmp_path, robot):
     calls = []
 
@@ -138,8 +144,9 @@ def test_overlay_called_once_per_frame_and_its_artists_removed(tmp_path, robot):
         (lambda r: r["task"].pop("target"), r"result\['task'\] has no 'target'"),
         (lambda r: r["trajectory"].pop("q"), "trajectory has no 'q'"),
         (lambda r: r["trajectory"].pop("t"), "trajectory has no 't'"),
+        (lambda r: r["trajectory"].pop("stiffness"), "trajectory has no 'stiffness'"),
         (lambda r: [r["trajectory"].pop(k) for k in ("stiffness", "sigma")],
-         "trajectory has no 'sigma'"),
+         "trajectory has no 'sigma', 'stiffness'"),
         (lambda r: r["trajectory"].update(q=r["trajectory"]["q"][:-1]), "trajectory q"),
         (lambda r: r["trajectory"]["stiffness"][5].__setitem__(1, "mushy"), "stiffness"),
         (lambda r: r["trajectory"]["temperature_c"][2].__setitem__(0, None),
@@ -148,16 +155,34 @@ def test_overlay_called_once_per_frame_and_its_artists_removed(tmp_path, robot):
          "non-decreasing"),
         (lambda r: r["trajectory"].update(t=[], q=[], stiffness=[]), "empty"),
     ],
-    ids=["no-trajectory", "no-target", "no-q", "no-t", "no-stiffness-or-sigma", "short-q",
+    ids=["no-trajectory", "no-target", "no-q", "no-t", "no-stiffness", "no-stiffness-or-sigma",
+         "short-q",
          "bad-state", "null-temperature", "t-backwards", "empty"],
 )
 def test_bad_result_names_the_problem_and_writes_nothing(tmp_path, mutate, match, robot):
     result = copy.deepcopy(synthetic_result(n=21))
     mutate(result)
-    with pytest.raises(InputError, match=match) as err:
+    with pytest.raises(InputError, match=f"^cannot animate result: .*{match}") as err:
         animate(result, robot, tmp_path / "bad.gif", size_px=SMALL)
     assert "\n" not in str(err.value)
     assert list(tmp_path.iterdir()) == []
+    # the message is the schema's own, behind the animation's prefix
+    with pytest.raises(InputError, match=match) as schema_err:
+        result_schema.validate(result)
+    assert str(err.value) == f"cannot animate result: {schema_err.value}"
+
+
+@pytest.mark.closed_loop
+def test_animate_reads_through_the_schema(tmp_path, robot, monkeypatch):
+    """animate checks a dict with loop.result.validate (and a RunResult through its dict)."""
+    calls = []
+    real = result_schema.validate
+    monkeypatch.setattr(result_schema, "validate", lambda data: calls.append(data) or real(data))
+    data = synthetic_result(n=11)
+    animate(data, robot, tmp_path / "a.gif", max_frames=2, size_px=SMALL)
+    assert calls == [data]
+    animate(RunResult.from_dict(data), robot, tmp_path / "b.gif", max_frames=2, size_px=SMALL)
+    assert len(calls) == 3 and calls[2] == data  # from_dict, then the RunResult's own check
 
 
 @pytest.mark.parametrize(

@@ -144,6 +144,7 @@ def _loaded_after(module: str) -> list[str]:
     ("twosr_mpc.cli", ("matplotlib", "twosr_mpc.testing", "twosr_mpc.viz")),
     ("twosr_mpc", ("casadi", "twosr_mpc.model")),
 ])
+@pytest.mark.closed_loop
 def test_importing_a_room_loads_only_what_it_needs(module, absent):
     loaded = _loaded_after(module)
     for name in absent:

@@ -12,8 +12,12 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 
 import twosr_mpc.analysis.bench as bench
-from twosr_mpc.analysis.bench import COLUMNS, BenchRun, run_bench, summarise
+from twosr_mpc.analysis.bench import COLUMNS, BenchRun, TqdmProgress, run_bench, summarise
 from twosr_mpc.config.suites import load_suite
+from twosr_mpc.loop.result import SUMMARY_KEYS, RunResult
+
+#: The columns that time the run (they differ from one run of the same task to the next).
+TIMED = ("wall_s", "compute_p50_s", "compute_p95_s", "compute_max_s")
 
 TINY_SUITE = """\
 name = "tiny"
@@ -41,6 +45,11 @@ def jsonl_rows(path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+def untimed(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in TIMED} for r in rows]
+
+
+@pytest.mark.closed_loop
 def test_cli_bench_end_to_end_then_resumes(cli, tmp_path, suite_file, monkeypatch):
     out = tmp_path / "out"  # does not exist yet: created
     args = ("bench", "--suite", str(suite_file), "--planners", "greedy,mpc", "--out", str(out))
@@ -76,6 +85,7 @@ def test_cli_bench_end_to_end_then_resumes(cli, tmp_path, suite_file, monkeypatc
     assert (out / "summary.md").read_text() == summary
 
 
+@pytest.mark.closed_loop
 def test_resume_runs_only_missing_and_survives_torn_line(tmp_path, suite_file, robot,
                                                          monkeypatch):
     tasks = load_suite(suite_file, robot).tasks
@@ -107,6 +117,7 @@ def jsonl_rows_tolerant(path) -> list[dict]:
     return out
 
 
+@pytest.mark.closed_loop
 def test_thread_pool_executor_and_seeds(tmp_path, suite_file, robot):
     task = load_suite(suite_file, robot).tasks[0]
     runs = [BenchRun(task, p, seed, "exact", 0.05) for p in ("greedy", "mpc") for seed in (0, 1)]
@@ -117,7 +128,30 @@ def test_thread_pool_executor_and_seeds(tmp_path, suite_file, robot):
     assert all(r["success"] and r["slip"] == 0.05 for r in rows)
     assert {r["seed"] for r in rows} == {0, 1}
     assert len(jsonl_rows(tmp_path / "o" / "runs.jsonl")) == 4
-    assert (tmp_path / "o" / "runs.csv").is_file()
+    # the tables only: the pictures are the command line's (viz.bench_plots.write_plots)
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == [
+        "runs.csv", "runs.jsonl", "summary.md"]
+
+
+@pytest.mark.closed_loop
+def test_row_is_the_results_own_summary(monkeypatch, suite_file, robot):
+    """run_one takes its row from RunResult.summary, adding only the run's key, seed and slip
+    and the lower bound."""
+    seen = []
+    real = RunResult.summary
+    monkeypatch.setattr(RunResult, "summary", lambda self: seen.append(self) or real(self))
+    run = BenchRun(load_suite(suite_file, robot).tasks[0], "greedy", 3, slip=0.01)
+    row = bench.run_one(run)
+    [res] = seen
+    assert tuple(row) == COLUMNS
+    summary = real(res)
+    assert {k: row[k] for k in summary if k in COLUMNS} == {
+        k: v for k, v in summary.items() if k in COLUMNS}
+    assert set(COLUMNS) - set(SUMMARY_KEYS) == {"key", "seed", "slip", "lower_bound_s",
+                                                "ratio_to_bound"}
+    assert (row["key"], row["seed"], row["slip"]) == (run.key, 3, 0.01)
+    assert row["wall_s"] == res.wall_s > 0 and row["success"]
+    assert row["ratio_to_bound"] == row["task_time_s"] / row["lower_bound_s"]
 
 
 def test_key_is_stable_and_tracks_the_task(robot, suite_file):
@@ -210,30 +244,122 @@ def test_dask_without_the_extra_is_a_clear_error(cli, tmp_path, monkeypatch):
     assert not (tmp_path / "o").exists()  # nothing written
 
 
-def test_progress_bar_on_stderr(capsys):
-    from twosr_mpc.analysis.bench import BAR_WIDTH, progress_bar, stderr_progress
+def test_stderr_progress_is_one_tqdm_bar(capsys):
+    assert isinstance(bench.stderr_progress, TqdmProgress)
+    progress = TqdmProgress()
+    progress("[1/3] skipping 1 finished runs (out/runs.jsonl)")
+    bar = progress.bar
+    assert bar is not None and (bar.n, bar.total) == (1, 3)
+    progress("[2/3] a greedy seed 0: reached 1.0 s")
+    progress("Traceback (most recent call last):\n  boom")  # not counted: written as it is
+    assert progress.bar is bar and bar.n == 2
+    progress("[3/3] b greedy seed 0: FAILED (max_time)")
+    assert progress.bar is None  # closed at the total
+    err = capsys.readouterr().err
+    lines = [line.split("\r")[-1] for line in err.splitlines()]
+    for text in ("[1/3] skipping 1 finished runs (out/runs.jsonl)",
+                 "[2/3] a greedy seed 0: reached 1.0 s", "Traceback (most recent call last):",
+                 "[3/3] b greedy seed 0: FAILED (max_time)"):
+        assert text in lines  # each on a line of its own, above the bar
+    assert "bench: 100%" in err and "3/3 [" in err  # the bar, finished
 
-    assert progress_bar(0, 4) == "|" + "-" * BAR_WIDTH + "|   0%"
-    assert progress_bar(4, 4) == "|" + "#" * BAR_WIDTH + "| 100%"
-    assert progress_bar(1, 2).count("#") == BAR_WIDTH // 2
-    stderr_progress("[1/2] a greedy seed 0: reached 1.0 s")
-    stderr_progress("no count")
-    err = capsys.readouterr().err.splitlines()
-    assert err[0].startswith("|" + "#" * (BAR_WIDTH // 2)) and err[0].endswith("reached 1.0 s")
-    assert err[1] == "no count"
+    # a second sweep (a new total) gets a new bar
+    progress("[1/2] c mpc seed 0: reached 2.0 s")
+    assert progress.bar is not None and progress.bar.total == 2
+    progress.close()
+    assert progress.bar is None
 
 
-def test_write_plots_leaves_out_bars_for_many_tasks(tmp_path):
-    """Past PAIRED_BARS_MAX_TASKS tasks only the scatter shows the pairs."""
-    def rows(n):
-        return [{"task": f"t{i}", "planner": p, "seed": 0, "success": True,
-                 "task_time_s": 100.0 + i + (50.0 if p == "greedy" else 0.0),
-                 "compute_p95_s": 1e-3} for i in range(n) for p in ("mpc", "greedy")]
+def test_run_bench_closes_the_progress_at_the_end(tmp_path, suite_file, robot, monkeypatch):
+    class Spy(list):
+        closed = 0
 
-    few, many = tmp_path / "few", tmp_path / "many"
-    few.mkdir()
-    many.mkdir()
-    assert "paired_bars.png" in bench.write_plots(rows(bench.PAIRED_BARS_MAX_TASKS), few)
-    written = bench.write_plots(rows(bench.PAIRED_BARS_MAX_TASKS + 1), many)
-    assert sorted(written) == ["compute_hist.png", "paired_scatter.png", "time_cdf.png"]
-    assert sorted(p.name for p in many.iterdir()) == sorted(written)
+        def __call__(self, line):
+            self.append(line)
+
+        def close(self):
+            self.closed += 1
+
+    task = load_suite(suite_file, robot).tasks[0]
+    monkeypatch.setattr(bench, "run_one", lambda run, path: pytest.fail("must not run"))
+    spy = Spy()
+    (tmp_path / "runs.jsonl").write_text(json.dumps({"key": BenchRun(task, "greedy").key,
+                                                     "task": task.name, "planner": "greedy",
+                                                     "seed": 0, "model": "exact", "slip": 0.0,
+                                                     "success": True, "task_time_s": 1.0}) + "\n")
+    run_bench([BenchRun(task, "greedy")], None, tmp_path, progress=spy)
+    assert spy == [f"[1/1] skipping 1 finished runs ({tmp_path / 'runs.jsonl'})"]
+    assert spy.closed == 1
+
+    def interrupted(run, path):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bench, "run_one", interrupted)
+    with pytest.raises(KeyboardInterrupt, match="^$"):
+        run_bench([BenchRun(task, "mpc")], None, tmp_path, progress=spy)
+    assert spy.closed == 2  # closed on the way out too
+
+
+# --------------------------------------------------------------------------------------------
+# dask.distributed, for real: a LocalCluster of one worker thread in this process
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        yield cluster
+
+
+@pytest.fixture(scope="module")
+def local_rows(tmp_path_factory, robot):
+    """The tiny suite's greedy rows, run here without an executor."""
+    path = tmp_path_factory.mktemp("suite") / "tiny.toml"
+    path.write_text(TINY_SUITE)
+    runs = [BenchRun(t, "greedy") for t in load_suite(path, robot).tasks]
+    return path, runs, run_bench(runs, None, tmp_path_factory.mktemp("local"))
+
+
+@pytest.mark.closed_loop
+def test_dask_executor_gives_the_rows_of_a_local_run(tmp_path, dask_cluster, local_rows):
+    from distributed import Client
+
+    _, runs, local = local_rows
+    with Client(dask_cluster) as client:
+        rows = run_bench(runs, client.get_executor(), tmp_path)
+    assert [r["key"] for r in rows] == [r.key for r in runs]
+    assert untimed(rows) == untimed(local)
+    saved = sorted(jsonl_rows(tmp_path / "runs.jsonl"), key=lambda r: r["key"])
+    assert untimed(saved) == untimed(sorted(local, key=lambda r: r["key"]))
+
+
+@pytest.mark.closed_loop
+def test_cli_bench_on_a_dask_scheduler(cli, tmp_path, dask_cluster, local_rows):
+    suite, _, local = local_rows
+    out = tmp_path / "out"
+    code, stdout, err = cli("bench", "--suite", str(suite), "--planners", "greedy",
+                            "--dask", dask_cluster.scheduler_address, "--out", str(out))
+    assert code == 0, err
+    assert untimed(sorted(jsonl_rows(out / "runs.jsonl"), key=lambda r: r["key"])) == untimed(
+        sorted(local, key=lambda r: r["key"]))
+    assert "[2/2] " in err and "2 runs, 0 failed" in stdout
+    # the pictures, drawn by the command line after the sweep (no paired ones: greedy alone)
+    assert sorted(p.name for p in out.iterdir()) == [
+        "compute_hist.png", "runs.csv", "runs.jsonl", "summary.md", "time_cdf.png"]
+
+
+@pytest.mark.closed_loop
+def test_dask_scheduler_unreachable_exits_2(cli, tmp_path, suite_file, monkeypatch):
+    import dask.distributed
+
+    def refuse(address, timeout):
+        raise OSError(f"Timed out trying to connect to {address}")
+
+    monkeypatch.setattr(dask.distributed, "Client", refuse)
+    code, _, err = cli("bench", "--suite", str(suite_file), "--dask", "tcp://127.0.0.1:1",
+                       "--out", str(tmp_path / "o"))
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "--dask: cannot reach a scheduler at 'tcp://127.0.0.1:1'" in err
+    assert not (tmp_path / "o").exists()

@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
+from twosr_mpc.viz import bench_plots
 from twosr_mpc.viz.bench_plots import (
     plot_compute_hist,
     plot_paired_bars,
     plot_paired_scatter,
     plot_time_cdf,
+    write_plots,
 )
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -48,6 +50,7 @@ def _assert_png(path):
 
 
 @pytest.mark.parametrize("plot", PLOTS)
+@pytest.mark.closed_loop
 def test_writes_valid_nonblank_png(plot, tmp_path):
     path = tmp_path / f"{plot.__name__}.png"
     plot(_rows(), path)
@@ -110,3 +113,31 @@ def test_cdf_all_failed_and_hist_untimed(tmp_path):
     with pytest.raises(ValueError, match="no row has a positive 'compute_p95_s'"):
         plot_compute_hist(untimed, tmp_path / "h.png")
     assert not (tmp_path / "h.png").exists()
+
+
+@pytest.mark.closed_loop
+def test_write_plots_leaves_out_bars_for_many_tasks(tmp_path):
+    """Past PAIRED_BARS_MAX_TASKS tasks only the scatter shows the pairs."""
+    def rows(n):
+        return [{"task": f"t{i}", "planner": p, "seed": 0, "success": True,
+                 "task_time_s": 100.0 + i + (50.0 if p == "greedy" else 0.0),
+                 "compute_p95_s": 1e-3} for i in range(n) for p in ("mpc", "greedy")]
+
+    few, many = tmp_path / "few", tmp_path / "many"
+    few.mkdir()
+    many.mkdir()
+    assert sorted(write_plots(rows(bench_plots.PAIRED_BARS_MAX_TASKS), few)) == sorted(
+        bench_plots.PLOTS)
+    written = write_plots(rows(bench_plots.PAIRED_BARS_MAX_TASKS + 1), many)
+    assert sorted(written) == ["compute_hist.png", "paired_scatter.png", "time_cdf.png"]
+    assert sorted(p.name for p in many.iterdir()) == sorted(written)
+    for name in written:
+        _assert_png(many / name)
+
+
+def test_write_plots_skips_what_cannot_be_drawn(tmp_path):
+    """One planner: no paired plots; no timed run: no histogram (the tables still stand)."""
+    rows = [{"task": "a", "planner": "greedy", "seed": 0, "success": False,
+             "task_time_s": None, "compute_p95_s": None}]
+    assert write_plots(rows, tmp_path) == ["time_cdf.png"]
+    assert [p.name for p in tmp_path.iterdir()] == ["time_cdf.png"]

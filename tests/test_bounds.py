@@ -44,6 +44,7 @@ def _task(robot, start, target, name="t"):
     return Task.from_arrays(name, start, target, robot)
 
 
+@pytest.mark.closed_loop
 def test_bound_for_a_reshaping_task_is_melt_plus_solidify(robot):
     task = PAPER.get("paper-1")  # VSS2: -16 -> 3 1/m
     b = bounds.task_time_lower_bound(task, robot)
@@ -64,6 +65,7 @@ def test_bound_for_a_reshaping_task_is_melt_plus_solidify(robot):
     assert b.explanation
 
 
+@pytest.mark.closed_loop
 def test_bound_is_zero_when_start_is_target(robot):
     q = [0.25, 0.25, 0.1, 20.0, -10.0]
     b = bounds.task_time_lower_bound(_task(robot, q, q), robot)
@@ -71,6 +73,7 @@ def test_bound_is_zero_when_start_is_target(robot):
     assert b.thermal_s == 0.0 and not any(s.needs_reshape for s in b.segments)
 
 
+@pytest.mark.closed_loop
 def test_within_tolerance_needs_nothing(robot):
     tol = robot.tolerances
     start = [0.25, 0.25, 0.1, 20.0, -10.0]
@@ -96,6 +99,7 @@ def greedy_paper_results() -> dict[str, tuple[bool, str, float]]:
 
 
 @pytest.mark.parametrize("name", [t.name for t in PAPER.tasks])
+@pytest.mark.closed_loop
 def test_greedy_never_beats_the_bound(robot, greedy_paper_results, name):
     b = bounds.task_time_lower_bound(PAPER.get(name), robot)
     success, status, task_time_s = greedy_paper_results[name]
@@ -104,6 +108,7 @@ def test_greedy_never_beats_the_bound(robot, greedy_paper_results, name):
     assert b.binding == "thermal"  # every paper task reshapes a segment
 
 
+@pytest.mark.closed_loop
 def test_rigid_only_task_bound_below_greedy_and_straight_drive(robot):
     start = (0.25, 0.25, 0.0, 10.0, -5.0)
     # translation only: an ideal straight-line drive at the wheels' limit
@@ -150,6 +155,7 @@ def test_rigid_speed_is_unbounded_where_the_wheel_matrix_loses_rank(robot):
 
 
 @pytest.mark.parametrize("model", ["exact", "paper"])
+@pytest.mark.closed_loop
 def test_bound_grows_with_the_curvature_change(robot, model):
     start = (0.25, 0.25, 0.0, 0.0, 0.0)
     totals = [bounds.task_time_lower_bound(_task(robot, start, (0.25, 0.25, 0.0, dk, 0.0)),
@@ -160,6 +166,7 @@ def test_bound_grows_with_the_curvature_change(robot, model):
 
 
 @pytest.mark.parametrize("model", ["exact", "paper"])
+@pytest.mark.closed_loop
 def test_curvature_rate_limit_covers_the_jacobian(robot, model):
     rng = np.random.default_rng(1)
     kmax = robot.geometry.kappa_max_per_m
@@ -201,6 +208,7 @@ def _completion(robot, policy, n_required, horizon_s=400.0):
 
 
 @pytest.mark.parametrize("soft_s", [0.0, 1.0, 10.0])
+@pytest.mark.closed_loop
 def test_no_heating_history_beats_the_thermal_bound(robot, soft_s):
     """Histories other than heat-then-cut: hold the alloy just molten by toggling, PWM duties,
     a pause before heating. None completes before the bound; the coil is never colder than the

@@ -12,6 +12,7 @@ REQUIRED_KEYS = {"success", "task_time_s", "stiffness_switches", "mode_sequence"
                  "compute", "trajectory"}
 
 
+@pytest.mark.closed_loop
 def test_solve_case_writes_json(cli, tmp_path):
     path = tmp_path / "r.json"
     code, out, err = cli("solve", "--case", "paper-1", "--json", str(path))
@@ -32,6 +33,7 @@ def test_solve_case_writes_json(cli, tmp_path):
     assert data["task_time_s"] == pytest.approx(traj["t"][-1])
 
 
+@pytest.mark.closed_loop
 def test_solve_start_target_with_negative_numbers(cli):
     code, out, _ = cli("solve", "--start", "-0.1,0.1,0,0,0",
                            "--target", "-0.12,0.1,0.2,-10,5", "--model", "paper")
@@ -39,6 +41,7 @@ def test_solve_start_target_with_negative_numbers(cli):
     assert "custom: reached" in out and "paper model" in out
 
 
+@pytest.mark.closed_loop
 def test_solve_not_reached_exits_1(cli, tmp_path):
     path = tmp_path / "r.json"
     code, out, _ = cli("solve", "--start", "0,0,0,0,0", "--target", "0.5,0,0,30,30",
@@ -115,6 +118,7 @@ def test_bad_input_writes_no_output(cli, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.closed_loop
 def test_console_script_runs_without_traceback(tmp_path):
     """The installed entry point, in a subprocess, as a user runs it."""
     proc = subprocess.run([sys.executable, "-m", "twosr_mpc.cli", "solve", "--case", "paper-77"],
@@ -126,6 +130,7 @@ def test_console_script_runs_without_traceback(tmp_path):
     assert len(err.splitlines()) == 1 and "more (see paper_tasks.toml" in err
 
 
+@pytest.mark.closed_loop
 def test_solve_plot_writes_png(cli, tmp_path):
     path = tmp_path / "p.png"
     code, _, err = cli("solve", "--case", "paper-5", "--plot", str(path))
@@ -134,6 +139,7 @@ def test_solve_plot_writes_png(cli, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["p.png"]
 
 
+@pytest.mark.closed_loop
 def test_solve_json_has_thermal_fields(cli, tmp_path):
     path = tmp_path / "r.json"
     code, out, _ = cli("solve", "--case", "paper-2", "--json", str(path))
@@ -148,6 +154,7 @@ def test_solve_json_has_thermal_fields(cli, tmp_path):
     assert max(f for pair in traj["melt_fraction"] for f in pair) == pytest.approx(1.0)
 
 
+@pytest.mark.closed_loop
 def test_solve_with_injected_fault_exits_1(cli, tmp_path):
     path = tmp_path / "r.json"
     code, out, _ = cli("solve", "--case", "paper-1", "--fault", "heater_open:1",
@@ -157,6 +164,7 @@ def test_solve_with_injected_fault_exits_1(cli, tmp_path):
     assert data["status"] == "heater_fault" and len(data["trajectory"]["t"]) > 1
 
 
+@pytest.mark.closed_loop
 def test_thermal_command(cli, tmp_path):
     path = tmp_path / "th.json"
     code, out, _ = cli("thermal", "--json", str(path))
@@ -186,6 +194,7 @@ def test_bad_plant_options_exit_2(cli, args, message):
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.closed_loop
 def test_solve_animate_and_animate_command_write_gifs(cli, tmp_path):
     from PIL import Image
 

@@ -150,6 +150,7 @@ def test_a_failing_solver_gives_none(robot, garbage):
     assert expected in planner.last_stats["rejected"]
 
 
+@pytest.mark.closed_loop
 def test_mpc_falls_back_to_tracking_when_the_drive_fails(robot):
     planner = MPCPlanner(robot)
 
@@ -163,6 +164,7 @@ def test_mpc_falls_back_to_tracking_when_the_drive_fails(robot):
 
 
 @pytest.mark.parametrize("name", ["random-025", "random-033"])
+@pytest.mark.closed_loop
 def test_mpc_rigid_drive_not_slower_than_greedy(robot, name):
     """The two drives on which the tracking NLP alone ended a control step or two late."""
     task = find_case(name, robot)

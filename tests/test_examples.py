@@ -76,6 +76,7 @@ def test_example_uses_the_public_api_and_does_nothing_on_import(name, tmp_path, 
     assert list(tmp_path.iterdir()) == []  # main() runs only as a script
 
 
+@pytest.mark.closed_loop
 def test_pose_shape_formation(tmp_path):
     paths, runs = load("pose_shape_formation").main(out_dir=tmp_path, max_frames=TEST_FRAMES)
     check_written(paths, tmp_path)
@@ -86,6 +87,7 @@ def test_pose_shape_formation(tmp_path):
         assert gif.n_frames == TEST_FRAMES
 
 
+@pytest.mark.closed_loop
 def test_conform_cylinder(tmp_path):
     paths, run, gap_m = load("conform_cylinder").main(out_dir=tmp_path, max_frames=TEST_FRAMES)
     check_written(paths, tmp_path)
@@ -93,6 +95,7 @@ def test_conform_cylinder(tmp_path):
     assert 0.0 <= gap_m < CYLINDER_GAP_LIMIT_M
 
 
+@pytest.mark.closed_loop
 def test_grasp_and_carry_cube(tmp_path):
     module = load("grasp_and_carry_cube")
     paths, runs, gap_m = module.main(out_dir=tmp_path, max_frames=TEST_FRAMES)
@@ -102,6 +105,7 @@ def test_grasp_and_carry_cube(tmp_path):
     assert abs(gap_m - module.CUBE_SIDE_M) < CUBE_GAP_TOLERANCE_M
 
 
+@pytest.mark.closed_loop
 def test_mpc_under_slip(tmp_path):
     seeds = (1, 2)
     paths, runs = load("mpc_under_slip").main(out_dir=tmp_path, seeds=seeds)

@@ -47,6 +47,7 @@ def _kept(res) -> None:
     (FaultSpec("thermistor_open", 0, 5.0), "thermistor_fault"),
     (FaultSpec("thermistor_stuck", 0, 0.0), "heater_fault"),
 ])
+@pytest.mark.closed_loop
 def test_thermal_faults_end_with_a_named_status(robot, bend, fault, status):
     res = solve(bend, robot, "mpc", max_time_s=BEND_MAX_S,
                 plant_options=PlantOptions(faults=(fault,)))
@@ -55,6 +56,7 @@ def test_thermal_faults_end_with_a_named_status(robot, bend, fault, status):
     _kept(res)
 
 
+@pytest.mark.closed_loop
 def test_thermistor_stuck_once_molten_is_survived(robot, bend):
     """Stuck at the molten reading after the bend: the MPC's own thermal estimate still times
     the cooling, so the task completes (a recovery)."""
@@ -63,6 +65,7 @@ def test_thermistor_stuck_once_molten_is_survived(robot, bend):
     assert res.success, res.status
 
 
+@pytest.mark.closed_loop
 def test_stalled_wheel_of_the_bending_lu_ends_stalled(robot, bend):
     """LU1's wheel is stalled, so Case 1 cannot bend VSS1: the watchdog ends the run (the
     planner's model does not know of the fault), long before the time cap."""
@@ -73,6 +76,7 @@ def test_stalled_wheel_of_the_bending_lu_ends_stalled(robot, bend):
     _kept(res)
 
 
+@pytest.mark.closed_loop
 def test_stalled_wheel_in_a_rigid_drive_is_recovered(robot, drive):
     """Three wheels still span the rigid body's three velocities: the allocation drives on."""
     res = solve(drive, robot, "mpc", max_time_s=DRIVE_MAX_S,
@@ -82,6 +86,7 @@ def test_stalled_wheel_in_a_rigid_drive_is_recovered(robot, drive):
 
 
 @pytest.mark.parametrize("name", ["drive", "bend"])
+@pytest.mark.closed_loop
 def test_heavy_slip_is_recovered(robot, name, request):
     task = request.getfixturevalue(name)
     res = solve(task, robot, "mpc", max_time_s=BEND_MAX_S,
@@ -90,6 +95,7 @@ def test_heavy_slip_is_recovered(robot, name, request):
     assert res.final_error.within(robot.tolerances)
 
 
+@pytest.mark.closed_loop
 def test_every_solver_returning_garbage_still_finishes(robot, bend):
     """Schedule, drive and tracking NLPs all return NaN: the schedule falls back to greedy and
     the motion to its proportional step; the task still completes."""
@@ -113,6 +119,7 @@ def test_every_solver_returning_garbage_still_finishes(robot, bend):
     _kept(res)
 
 
+@pytest.mark.closed_loop
 def test_cli_json_keeps_the_trajectory_of_a_faulted_run(cli, tmp_path):
     out = tmp_path / "fault.json"
     code, _, _ = cli("solve", "--start", "0.25,0.25,0,0,0", "--target", "0.25,0.25,0,15,0",
@@ -145,6 +152,7 @@ def test_watchdog_options_are_validated(kwargs, match):
         WatchdogOptions(**kwargs)
 
 
+@pytest.mark.closed_loop
 def test_wall_time_cap_ends_the_run_and_keeps_the_trajectory(robot, bend, cli, tmp_path):
     res = solve(bend, robot, "mpc", max_time_s=BEND_MAX_S, max_wall_s=0.05)
     assert res.status == "wall_time" and not res.success

@@ -573,6 +573,7 @@ def test_corrupted_suite_file_is_refused(cli, tmp_path_factory, kind: str,
 # the surgery itself, and atomic output
 
 
+@pytest.mark.closed_loop
 def test_the_uncorrupted_files_are_accepted(cli, tmp_path) -> None:
     """The surgery helpers' starting points are valid, so each refusal above is the
     corruption's: the prototype solves a trivial task, and the paper suite parses."""
@@ -625,6 +626,7 @@ def _entry_point() -> list[str]:
     return [script] if script else [sys.executable, "-m", "twosr_mpc.cli"]
 
 
+@pytest.mark.closed_loop
 def test_real_entry_point_refuses_corrupted_files_without_traceback(tmp_path) -> None:
     """Two subprocesses at once (the import takes most of their time): a robot file that is not
     UTF-8, and a suite whose task has a curvature beyond the limit."""

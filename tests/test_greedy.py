@@ -24,6 +24,7 @@ MAX_TASK_TIME_S = 60.0
 
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("name", PAPER_TASKS)
+@pytest.mark.closed_loop
 def test_greedy_reaches_each_paper_task(robot, model, name):
     task = default_suites(robot)[0].get(name)
     res = solve(task, robot, "greedy", model, max_time_s=MAX_TASK_TIME_S, plant="ideal")
@@ -40,6 +41,7 @@ def test_greedy_reaches_each_paper_task(robot, model, name):
     assert np.max(np.abs(res.q[:, 3:])) <= robot.geometry.kappa_max_per_m
 
 
+@pytest.mark.closed_loop
 def test_rigid_only_task_needs_no_switch(robot):
     task = Task.from_arrays("drive", [0, 0, 0, 10, -5], [0.03, -0.02, 0.4, 10, -5], robot)
     res = solve(task, robot, "greedy", plant="ideal")
@@ -48,12 +50,14 @@ def test_rigid_only_task_needs_no_switch(robot):
     assert res.mode_sequence == [[0, 0]]
 
 
+@pytest.mark.closed_loop
 def test_already_at_target_takes_no_time(robot):
     task = Task.from_arrays("here", [0, 0, 0, 0, 0], [0.001, 0, 0, 0.5, 0], robot)
     res = solve(task, robot, "greedy", plant="ideal")
     assert res.success and res.task_time_s == 0.0 and res.compute_s.size == 0
 
 
+@pytest.mark.closed_loop
 def test_iteration_cap_ends_the_task(robot):
     task = Task.from_arrays("far", [0, 0, 0, 0, 0], [0.5, 0, 0, 30, 30], robot)
     planner = GreedyPlanner(robot, options=GreedyOptions(max_iterations=5))
@@ -62,6 +66,7 @@ def test_iteration_cap_ends_the_task(robot):
     assert res.compute_s.size == 6 and len(res.t) == 6
 
 
+@pytest.mark.closed_loop
 def test_time_limit_ends_the_task(robot):
     task = Task.from_arrays("far", [0, 0, 0, 0, 0], [0.5, 0, 0, 30, 30], robot)
     res = solve(task, robot, "greedy", max_time_s=0.5, plant="ideal")

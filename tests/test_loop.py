@@ -153,6 +153,7 @@ class _Spy:
         return Command(RIGID, np.zeros(5))
 
 
+@pytest.mark.closed_loop
 def test_the_controller_acts_on_the_estimate(robot):
     task = find_case("paper-1", robot)
     spy, est = _Spy(), _Recorder(shift=0.5)
@@ -165,6 +166,7 @@ def test_the_controller_acts_on_the_estimate(robot):
     assert res.plant == "ideal" and res.status == "max_time"
 
 
+@pytest.mark.closed_loop
 def test_state_feedback_is_the_default(robot):
     task = find_case("paper-1", robot)
     spy = _Spy()
@@ -172,6 +174,7 @@ def test_state_feedback_is_the_default(robot):
     assert np.allclose(spy.seen, task.start_q[2])
 
 
+@pytest.mark.closed_loop
 def test_controllers_receive_the_plants_period(robot):
     assert PlantOptions().dt_s == CONTROL_PERIOD_S == IdealPlant(robot).dt_s
     greedy = make_planner("greedy", robot, dt_s=0.01)
@@ -189,6 +192,7 @@ def test_controllers_receive_the_plants_period(robot):
         GreedyPlanner(robot, dt_s=0.0)
 
 
+@pytest.mark.closed_loop
 def test_solve_hands_the_period_on(robot):
     plant = ThermalPlant(robot, "exact", PlantOptions(dt_s=0.04))
     assert plant.dt_s == 0.04

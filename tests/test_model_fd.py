@@ -131,6 +131,7 @@ def test_wheel_position_jacobian_matches_fd(frame: str) -> None:
 
 @pytest.mark.parametrize("robot", [ROBOT, BOUNDED_ROBOT], ids=["prototype", "bounded"])
 @pytest.mark.parametrize("mode", MODES, ids=[f"{m[0]}{m[1]}" for m in MODES])
+@pytest.mark.closed_loop
 def test_exact_jacobian_matches_fd_reference(mode: tuple[int, int], robot: Robot) -> None:
     qs = smooth_configs(mode, robot)
     assert len(qs) >= MIN_CONFIGS, f"only {len(qs)} configurations left after the lever filter"
@@ -143,6 +144,7 @@ def test_exact_jacobian_matches_fd_reference(mode: tuple[int, int], robot: Robot
 
 @pytest.mark.parametrize("robot", [ROBOT, BOUNDED_ROBOT], ids=["prototype", "bounded"])
 @pytest.mark.parametrize("mode", MODES, ids=[f"{m[0]}{m[1]}" for m in MODES])
+@pytest.mark.closed_loop
 def test_exact_jacobian_matches_analytic_reference(mode: tuple[int, int], robot: Robot) -> None:
     qs = smooth_configs(mode, robot)
     assert len(qs) >= MIN_CONFIGS
@@ -166,6 +168,7 @@ def test_bounded_robot_exercises_the_bound() -> None:
     assert jac[4, 1] == pytest.approx(1.0 / thr, rel=1e-12)  # wheel 3: -v2 / (-thr)
 
 
+@pytest.mark.closed_loop
 def test_bend_levers_match_reference() -> None:
     for q in CONFIGS:
         ad = kinematics.bend_levers(q, ROBOT)
@@ -215,6 +218,7 @@ def test_reference_spiral_derivative_analytic_matches_fd() -> None:
 # (d) CasADi geometry equals the numpy geometry
 
 
+@pytest.mark.closed_loop
 def test_casadi_geometry_equals_reference() -> None:
     for q in CONFIGS:
         for frame in ("world", "body"):

@@ -101,6 +101,7 @@ def proportional(robot, goal: np.ndarray, model: str = "exact"):
 
 
 @pytest.mark.parametrize("model", MODELS)
+@pytest.mark.closed_loop
 def test_rigid_drive_reaches_goal_faster_than_proportional(robot, model):
     goal = START + np.array([0.03, 0.0, 0.3, 0.0, 0.0])
     planner = MotionPlanner(robot, model, OPTIONS)
@@ -123,6 +124,7 @@ def test_rigid_drive_reaches_goal_faster_than_proportional(robot, model):
 
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize(("sigma", "column", "segment"), [((1, 0), 0, 0), ((0, 1), 1, 1)])
+@pytest.mark.closed_loop
 def test_case1_bend_reaches_curvature_with_body_fixed(robot, model, sigma, column, segment):
     goal = START.copy()
     goal[3 + segment] += 25.0
@@ -147,6 +149,7 @@ def test_case1_bend_reaches_curvature_with_body_fixed(robot, model, sigma, colum
     ((1, 0), (0,), [0.0, 0.0, 0.0, 140.0, 0.0], [0.0, 0.0, 0.0, 200.0, 0.0]),
     ((1, 1), (0, 1), [0.0, 0.0, 0.0, 72.0, 72.0], [0.0, 0.0, 0.0, 100.0, 100.0]),
 ])
+@pytest.mark.closed_loop
 def test_goal_beyond_curvature_limit_stops_at_limit(robot, model, sigma, columns, start, goal):
     limit = curvature_limit(sigma, robot.geometry)
     planner = MotionPlanner(robot, model, OPTIONS)
@@ -167,6 +170,7 @@ def test_goal_beyond_curvature_limit_stops_at_limit(robot, model, sigma, columns
     assert set(statuses) == {"solved"}
 
 
+@pytest.mark.closed_loop
 def test_reach_cost_enters_the_tolerances_no_later_than_the_norm(robot):
     """The "reach" cost aims into a ball around the goal rather than at it: it does not brake
     for the goal, so it enters the tolerances no later."""
@@ -185,6 +189,7 @@ def test_reach_cost_enters_the_tolerances_no_later_than_the_norm(robot):
         planner.plan(START, goal, (2, 3, 4), RIGID, goal_radius=-1.0)
 
 
+@pytest.mark.closed_loop
 def test_start_beyond_limit_does_not_go_further(robot):
     """Case 3 (limit pi / l) entered with a curvature above it: no further out, still solved."""
     sigma = (1, 1)
@@ -202,6 +207,7 @@ def test_start_beyond_limit_does_not_go_further(robot):
     (RIGID, (2, 3, 4), [0.03, 0.01, 0.3, 0.0, 0.0]),
     ((1, 0), (0, 1), [0.0, 0.0, 0.0, 30.0, 0.0]),
 ])
+@pytest.mark.closed_loop
 def test_warm_start_needs_fewer_iterations(robot, sigma, columns, delta):
     goal = START + np.asarray(delta)
     kin = get_kinematics(robot)
@@ -299,6 +305,7 @@ def test_iteration_limit_is_a_failure(robot):
                                   np.tile(START[:3], (plan.q_sequence.shape[0], 1)))
 
 
+@pytest.mark.closed_loop
 def test_each_nlp_is_built_once(robot):
     planner = MotionPlanner(robot, options=OPTIONS)
     goal = START + np.array([0.01, 0.0, 0.1, 5.0, 5.0])

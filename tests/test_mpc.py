@@ -24,6 +24,7 @@ TIME_SLACK_S = 1e-6
 
 
 @pytest.mark.parametrize("name", PAPER)
+@pytest.mark.closed_loop
 def test_mpc_reaches_paper_task_and_beats_greedy(robot, greedy_paper, name):
     res = solve(find_case(name, robot), robot, "mpc")
     assert res.success, res.status
@@ -37,6 +38,7 @@ def test_mpc_reaches_paper_task_and_beats_greedy(robot, greedy_paper, name):
 
 
 @pytest.mark.parametrize("name", PAPER)
+@pytest.mark.closed_loop
 def test_mpc_reaches_paper_task_with_slip(robot, name):
     options = PlantOptions(slip_sigma=SLIP_SIGMA, seed=3)
     res = solve(find_case(name, robot), robot, "mpc", plant_options=options)
@@ -44,6 +46,7 @@ def test_mpc_reaches_paper_task_with_slip(robot, name):
     assert res.final_error.within(robot.tolerances)
 
 
+@pytest.mark.closed_loop
 def test_mpc_with_the_paper_model(robot):
     res = solve(find_case("paper-2", robot), robot, "mpc", model="paper")
     assert res.success and res.model == "paper"
@@ -69,6 +72,7 @@ def _short_task(robot) -> Task:
                             robot)
 
 
+@pytest.mark.closed_loop
 def test_schedule_failure_falls_back_to_the_previous_plan(robot):
     sched = _FailingScheduler(works=1)
     planner = MPCPlanner(robot, scheduler=sched)
@@ -78,6 +82,7 @@ def test_schedule_failure_falls_back_to_the_previous_plan(robot):
     assert res.planner_status.get("greedy", 0) == 0
 
 
+@pytest.mark.closed_loop
 def test_schedule_failure_from_the_start_falls_back_to_greedy(robot):
     planner = MPCPlanner(robot, scheduler=_FailingScheduler(works=0))
     res = run(planner, _short_task(robot), ThermalPlant(robot))
@@ -86,6 +91,7 @@ def test_schedule_failure_from_the_start_falls_back_to_greedy(robot):
     assert "mpc" not in res.planner_status
 
 
+@pytest.mark.closed_loop
 def test_non_finite_motion_never_reaches_the_plant(robot, monkeypatch):
     planner = MPCPlanner(robot)
     nan5 = np.full(5, np.nan)
@@ -107,6 +113,7 @@ def test_options_are_validated():
         MPCOptions(pose_margin=1.5)
 
 
+@pytest.mark.closed_loop
 def test_make_step_before_reset(robot):
     from twosr_mpc.loop.interfaces import Measurement
 
@@ -118,6 +125,7 @@ def test_make_step_before_reset(robot):
     ((-55.2, 3.4), (-4.9, -52.5)),   # only VSS1 first keeps the LUs apart
     ((30.0, -26.4), (-1.8, 57.7)),   # likewise
 ])
+@pytest.mark.closed_loop
 def test_bend_order_keeps_the_lus_apart(robot, k_start, k_target):
     """Bending the segments in the other order would curl the LU blocks into each other: the
     MPC asks the mode layer for the safe order and reaches the task; left free it collides."""
@@ -137,6 +145,7 @@ def test_bend_order_keeps_the_lus_apart(robot, k_start, k_target):
 PASSING_FRACTION = 0.96
 
 
+@pytest.mark.closed_loop
 def test_a_rigid_segment_within_tolerance_is_not_reshaped(robot):
     """Like random task uniform-013 (VSS1 off by 0.96 1/m): the MPC used to heat, bend and cool
     VSS1 as well, four switches where greedy needs two."""

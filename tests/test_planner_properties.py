@@ -24,6 +24,8 @@ from twosr_mpc.model.collision import self_collision
 from twosr_mpc.model.modes import curvature_limit
 from twosr_mpc.simulate import solve
 
+pytestmark = pytest.mark.closed_loop
+
 #: Generated tasks per run (each runs both planners through the thermal plant, 1–10 s).
 N_EXAMPLES = 3
 #: Simulated-time cap of one run (s): far above the slowest shipped task (~480 s for greedy).

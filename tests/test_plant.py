@@ -36,6 +36,7 @@ def _hold(plant: ThermalPlant, command: Command, seconds: float):
     return ys
 
 
+@pytest.mark.closed_loop
 def test_segment_bends_only_when_molten(robot):
     plant = ThermalPlant(robot)
     q0 = np.array([0.0, 0.0, 0.0, 10.0, -5.0])
@@ -64,6 +65,7 @@ def test_rigid_driving_while_heating(robot):
     assert plant.thermal.temperature_c[0] > robot.thermal.ambient_c + 1.0  # and heated
 
 
+@pytest.mark.closed_loop
 def test_nothing_moves_a_transitioning_segment(robot):
     plant = ThermalPlant(robot)
     plant.reset(np.zeros(5))
@@ -81,6 +83,7 @@ def test_nothing_moves_a_transitioning_segment(robot):
 
 
 @pytest.mark.parametrize("name", [f"paper-{i}" for i in range(1, 6)])
+@pytest.mark.closed_loop
 def test_greedy_reaches_paper_tasks_through_thermal_plant(robot, greedy_paper, name):
     res = greedy_paper(name)
     assert res.success, res.status
@@ -108,6 +111,7 @@ def _short_task(robot) -> Task:
         (FaultSpec("thermistor_stuck", 0, 0.0), "heater_fault"),
     ],
 )
+@pytest.mark.closed_loop
 def test_thermal_faults_end_with_a_named_status(robot, fault, status):
     options = PlantOptions(faults=(fault,))
     res = solve(_short_task(robot), robot, "greedy", plant_options=options, max_time_s=600)
@@ -116,6 +120,7 @@ def test_thermal_faults_end_with_a_named_status(robot, fault, status):
     assert res.t[-1] < 600
 
 
+@pytest.mark.closed_loop
 def test_transition_timeout(robot):
     options = PlantOptions(transition_timeout_factor=0.5)
     res = solve(_short_task(robot), robot, "greedy", plant_options=options, max_time_s=600)
@@ -124,6 +129,7 @@ def test_transition_timeout(robot):
     assert res.t[-1] == pytest.approx(0.5 * melt, abs=0.1)
 
 
+@pytest.mark.closed_loop
 def test_stalled_wheel_is_kept_in_the_trajectory(robot):
     task = Task.from_arrays("drive", [0, 0, 0, 0, 0], [0.05, 0.02, 0.3, 0, 0], robot)
     options = PlantOptions(faults=(FaultSpec("wheel_stall", 1),))
@@ -133,6 +139,7 @@ def test_stalled_wheel_is_kept_in_the_trajectory(robot):
     assert res.status in ("reached", "stalled", "max_time")
 
 
+@pytest.mark.closed_loop
 def test_slip_noise_is_seeded(robot):
     task = Task.from_arrays("drive", [0, 0, 0, 0, 0], [0.05, 0.02, 0.3, 0, 0], robot)
 
@@ -185,7 +192,11 @@ def _bend_vss1_until_fault(robot, plant_kind: str, q0: np.ndarray) -> list:
     return ys
 
 
-@pytest.mark.parametrize("plant_kind", ["ideal", "thermal"])
+#: The plants of the bends below; the thermal one first melts VSS1 (seconds of stepping).
+PLANT_KINDS = ["ideal", pytest.param("thermal", marks=pytest.mark.closed_loop)]
+
+
+@pytest.mark.parametrize("plant_kind", PLANT_KINDS)
 def test_a_bend_that_curls_the_lus_into_each_other_stops_with_lu_collision(robot, plant_kind):
     """VSS1 bent ever further towards VSS2's curl: the blocks touch, the motion stops there and
     the run ends with the fault; every state on the way is physical."""
@@ -197,7 +208,7 @@ def test_a_bend_that_curls_the_lus_into_each_other_stops_with_lu_collision(robot
     assert ys[-1].q[3] < -45.0  # it got close: the blocks touch near kappa1 = -48.6 1/m
 
 
-@pytest.mark.parametrize("plant_kind", ["ideal", "thermal"])
+@pytest.mark.parametrize("plant_kind", PLANT_KINDS)
 def test_a_bend_that_curls_a_block_into_the_other_segment_stops(robot, plant_kind):
     """VSS1 curled back over the middle link while VSS2 is nearly straight: the LU blocks stay
     apart, but LU1 would sweep through segment 2; the motion stops where they touch."""

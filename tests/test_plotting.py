@@ -13,7 +13,11 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.image import imread
 
-from twosr_mpc import load_robot
+import twosr_mpc.loop.result as result_schema
+from twosr_mpc import InputError, load_robot
+from twosr_mpc.config.tasks import Task, task_error
+from twosr_mpc.fileio import jsonable
+from twosr_mpc.loop.result import RunResult, validate
 from twosr_mpc.model.geometry import wheel_positions
 from twosr_mpc.viz.plotting import draw_robot, plot_result
 
@@ -42,24 +46,19 @@ def synthetic_result(n: int = 300, temperatures: bool = False) -> dict:
     sigma = np.zeros((n, 2), dtype=int)
     sigma[(s >= 0.35) & (s < 0.55), 1] = 1
     sigma[(s >= 0.55) & (s < 0.7)] = 1
-    traj = {
-        "t": t.tolist(),
-        "q": q.tolist(),
-        "sigma": sigma.tolist(),
-        "wheel_speed_rad_s": np.zeros((n, 4)).tolist(),
-    }
+    telemetry = {}
     if temperatures:
         temp = 22.0 + 43.0 * np.clip(np.stack([(s - 0.25) / 0.3, (s - 0.05) / 0.3], 1), 0, 1)
         temp[s > 0.7] = 65.0 - 40.0 * np.clip((s[s > 0.7, None] - 0.7) / 0.1, 0, 1)
-        traj["temperature_c"] = temp.tolist()
-    return {
-        "task": {"name": "synthetic", "start": start.tolist(), "target": target.tolist()},
-        "planner": "greedy",
-        "model": "exact",
-        "success": True,
-        "status": "converged",
-        "trajectory": traj,
-    }
+        telemetry["temperature_c"] = temp
+    res = RunResult(
+        task=Task("synthetic", tuple(start), tuple(target)), planner="greedy", model="exact",
+        plant="thermal" if temperatures else "ideal", robot_name="prototype",
+        status="converged", success=True, task_time_s=float(t[-1]), t=t, q=q,
+        stiffness=[tuple("soft" if x else "rigid" for x in pair) for pair in sigma],
+        v=np.zeros((n, 5)), wheel_speed_rad_s=np.zeros((n, 4)), compute_s=np.full(n - 1, 1e-3),
+        telemetry=telemetry, final_error=task_error(q[-1], target))
+    return jsonable(res.to_dict())  # as read back from a solve --json file
 
 
 def _check_png(path) -> None:
@@ -72,6 +71,7 @@ def _check_png(path) -> None:
 
 
 @pytest.mark.parametrize("temperatures", [False, True], ids=["plain", "temperatures"])
+@pytest.mark.closed_loop
 def test_plot_result_writes_png(tmp_path, robot, temperatures):
     out = tmp_path / "result.png"
     plot_result(synthetic_result(temperatures=temperatures), robot, out, snapshots=5)
@@ -79,16 +79,18 @@ def test_plot_result_writes_png(tmp_path, robot, temperatures):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result.png"]  # no temp files left
 
 
+@pytest.mark.closed_loop
 def test_plot_result_replaces_existing_file(tmp_path, robot):
     out = tmp_path / "result.png"
     out.write_bytes(b"old")
     result = synthetic_result(n=40)
-    result["success"] = False
+    result.update(success=False, status="max_time", task_time_s=None)
     plot_result(result, robot, out, snapshots=1)
     _check_png(out)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result.png"]
 
 
+@pytest.mark.closed_loop
 def test_plot_result_single_sample(tmp_path, robot):
     out = tmp_path / "one.png"
     result = synthetic_result(n=1)
@@ -106,16 +108,36 @@ def test_plot_result_single_sample(tmp_path, robot):
         (lambda r: r["trajectory"]["sigma"][3].__setitem__(0, 2), "sigma"),
         (lambda r: r["task"].update(target=[0.0, 1.0]), "target"),
         (lambda r: r["trajectory"].update(temperature_c=[[20.0, 20.0]]), "temperature_c"),
+        (lambda r: r.pop("compute"), "no 'compute'"),
     ],
-    ids=["no-trajectory", "no-task", "no-q", "short-q", "bad-sigma", "bad-target", "bad-temps"],
+    ids=["no-trajectory", "no-task", "no-q", "short-q", "bad-sigma", "bad-target", "bad-temps",
+         "no-compute"],
 )
 def test_plot_result_bad_input_leaves_no_file(tmp_path, robot, mutate, match):
     result = copy.deepcopy(synthetic_result(n=20))
     mutate(result)
     out = tmp_path / "bad.png"
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(InputError, match=f"^cannot plot result: .*{match}") as err:
         plot_result(result, robot, out)
     assert list(tmp_path.iterdir()) == []
+    # the message is the schema's own, behind the plot's prefix
+    with pytest.raises(InputError, match=match) as schema_err:
+        validate(result)
+    assert str(err.value) == f"cannot plot result: {schema_err.value}"
+
+
+@pytest.mark.closed_loop
+def test_plot_result_reads_through_the_schema(tmp_path, robot, monkeypatch):
+    """plot_result checks a dict with loop.result.validate and takes a RunResult as it is."""
+    calls = []
+    real = result_schema.validate
+    monkeypatch.setattr(result_schema, "validate", lambda data: calls.append(data) or real(data))
+    data = synthetic_result(n=20, temperatures=True)
+    plot_result(data, robot, tmp_path / "dict.png", snapshots=2)
+    assert calls == [data]
+    plot_result(RunResult.from_dict(data), robot, tmp_path / "result.png", snapshots=2)
+    assert len(calls) == 3  # from_dict, then the RunResult's own check
+    _check_png(tmp_path / "result.png")
 
 
 def test_plot_result_bad_snapshots(tmp_path, robot):
@@ -172,6 +194,7 @@ def test_draw_robot_scale_and_colours(robot):
         draw_robot(ax, q, (0, 2), robot)
 
 
+@pytest.mark.closed_loop
 def test_import_does_not_touch_pyplot():
     # Importing the module must neither pull in pyplot nor select a backend.
     code = (

@@ -41,6 +41,9 @@ from twosr_mpc.model import geometry, kinematics, wheels
 from twosr_mpc.model.modes import MODES, curvature_limit
 from twosr_mpc.testing import reference
 
+#: Every property draws EXAMPLES_PER_PROPERTY examples through CasADi: seconds each.
+pytestmark = pytest.mark.closed_loop
+
 ROBOT = load_robot()
 RHO_W = ROBOT.geometry.wheel_radius_m
 

@@ -27,6 +27,7 @@ def solver() -> ScheduleSolver:
     return ScheduleSolver()
 
 
+@pytest.mark.closed_loop
 def test_milp_equals_enumeration_of_mode_sequences(solver):
     rng = np.random.default_rng(7)
     for _ in range(N_RANDOM):
@@ -39,6 +40,7 @@ def test_milp_equals_enumeration_of_mode_sequences(solver):
     assert solver.builds == 1  # one HiGHS instance served every problem
 
 
+@pytest.mark.closed_loop
 def test_two_cycle_milp_equals_enumeration_and_never_costs_more(solver):
     two = ScheduleSolver(max_cycles=2)
     rng = np.random.default_rng(11)

@@ -35,6 +35,7 @@ def _limit(robot) -> float:
     return 0.999 * 2 * np.pi / robot.geometry.segment_length_m
 
 
+@pytest.mark.closed_loop
 def test_matches_an_independent_intersection_test_on_a_grid(robot):
     ks = np.linspace(-_limit(robot), _limit(robot), GRID)
     outcomes = set()

@@ -94,6 +94,7 @@ def _inside(point, square) -> bool:
     return all(s > 0 for s in signs) or all(s < 0 for s in signs)
 
 
+@pytest.mark.closed_loop
 def test_lu_overlap_matches_an_independent_polygon_test(robot):
     """The separating-axis test against edge crossings and containment, over a grid of shapes
     spanning every curvature up to a full circle."""

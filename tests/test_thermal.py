@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 
 import numpy as np
 import pytest
@@ -35,8 +34,7 @@ PAPER_VOLTS = (4.9, 5.6)            # paper §II-A: heating at 0.9 A takes 4.9-5
 VOLT_TOL_V = 0.15
 HEAT_S = 200.0
 COOL_S = 150.0
-SPEED_SIM_S = 300.0
-SPEED_LIMIT_S = 0.5                 # wall time for 300 s of both segments at 0.02 s steps
+LONG_SIM_S = 300.0                  # a long run of both segments at 0.02 s steps
 PREDICT_REL_TOL = 0.01              # time_to_state (coarser step) against transition_times
 STILL_C = 1e-6                      # "does not rise"
 STEADY_REL_TOL = 0.01               # simulated hold current against the analytic steady state
@@ -196,6 +194,7 @@ def test_segments_are_independent(robot):
 
 
 @pytest.mark.parametrize("which", ["soft", "rigid"])
+@pytest.mark.closed_loop
 def test_loop_margins(robot, which):
     th = robot.thermal
     op_c = th.soft_setpoint_c if which == "soft" else th.rigid_setpoint_c
@@ -214,6 +213,7 @@ def test_loop_margins(robot, which):
     assert m["inner"]["gain_crossover_rad_s"] > 20.0 * m["outer"]["gain_crossover_rad_s"]
 
 
+@pytest.mark.closed_loop
 def test_simulation_settles_at_the_linearisation_point(robot, heating):
     # the held state of the simulation is the operating point the loops are designed at
     op = loop_margins(robot)["operating_point"]
@@ -365,17 +365,16 @@ def test_properties_are_copies(robot):
     assert sim.heater_current_a[0] == 0.0
 
 
-# ------------------------------------------------------------------ speed
+# ------------------------------------------------------------------ long run
+# (its wall time is measured by benchmarks/thermal_speed.py, not here)
 
 
-def test_speed_300_s_both_segments(robot):
+def test_300_s_of_both_segments_advance_the_clock(robot):
     sim = FibreThermal(robot)
     sp = np.array([robot.thermal.soft_setpoint_c, robot.thermal.rigid_setpoint_c])
-    start = time.perf_counter()
-    for _ in range(round(SPEED_SIM_S / DT_S)):
+    for _ in range(round(LONG_SIM_S / DT_S)):
         sim.step(sp, DT_S)
-    assert time.perf_counter() - start < SPEED_LIMIT_S
-    assert sim.time_s == pytest.approx(SPEED_SIM_S)
+    assert sim.time_s == pytest.approx(LONG_SIM_S)
 
 
 def test_step_size_barely_matters(robot):

@@ -88,6 +88,7 @@ def _join_negative_values(argv: Sequence[str]) -> list[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``twosr-mpc``: its subcommands and their options."""
     parser = _Parser(prog="twosr-mpc", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"twosr-mpc {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -276,16 +277,14 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         require_number(args.max_wall, "--max-wall")
     res = solve(task, robot, args.planner, args.model, args.max_time, args.plant, options,
                 args.max_wall)
-    wall = time.perf_counter() - t0
+    res.wall_s = time.perf_counter() - t0
     print(_summary(res))
     if args.json:
-        data = res.to_dict()
-        data["compute"]["wall_s"] = wall
-        write_json(args.json, data)
+        write_json(args.json, res.to_dict())
     if args.plot:
         from twosr_mpc.viz.plotting import plot_result
 
-        plot_result(res.to_dict(), robot, args.plot)
+        plot_result(res, robot, args.plot)
     if args.animate:
         from twosr_mpc.viz.animation import animate
 
@@ -446,6 +445,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             rows = run_bench(runs, pool, out, args.robot, stderr_progress)
     else:
         rows = run_bench(runs, None, out, args.robot, stderr_progress)
+    from twosr_mpc.viz.bench_plots import write_plots
+
+    write_plots(rows, out)
     print(summarise(rows), end="")
     failed = sum(not r["success"] for r in rows)
     print(f"{len(rows)} runs, {failed} failed; wrote {out / 'runs.jsonl'}, runs.csv, summary.md "

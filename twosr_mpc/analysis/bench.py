@@ -9,7 +9,10 @@
 Every finished run is appended at once to ``out_dir/runs.jsonl`` (one JSON object a line,
 flushed), so a sweep that is killed keeps what it finished, and a second call skips the runs
 whose :attr:`BenchRun.key` is already there. At the end ``runs.csv`` (one row per requested run)
-and ``summary.md`` (:func:`summarise`) are written atomically.
+and ``summary.md`` (:func:`summarise`) are written atomically. A row is the run's
+:meth:`~twosr_mpc.loop.result.RunResult.summary` with the run's key, seed and slip and the lower
+bound on its task time. The pictures of a sweep are drawn by
+:func:`twosr_mpc.viz.bench_plots.write_plots` (the command line calls it after :func:`run_bench`).
 
 The runner takes any :class:`concurrent.futures.Executor` (the command line builds a
 :class:`~concurrent.futures.ProcessPoolExecutor` for ``-j N``); :func:`run_one` is a top-level
@@ -38,14 +41,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-import numpy as np
+from tqdm import tqdm
 
 from twosr_mpc.config.tasks import Task
-from twosr_mpc.errors import TwosrError
 from twosr_mpc.fileio import jsonable, write_atomic
 
 __all__ = ["BenchRun", "COLUMNS", "run_one", "run_bench", "summarise", "read_rows",
-           "stderr_progress", "progress_bar", "RUNS_JSONL", "RUNS_CSV", "SUMMARY_MD",
+           "TqdmProgress", "stderr_progress", "RUNS_JSONL", "RUNS_CSV", "SUMMARY_MD",
            "SUITE_GROUPS"]
 
 RUNS_JSONL, RUNS_CSV, SUMMARY_MD = "runs.jsonl", "runs.csv", "summary.md"
@@ -55,7 +57,9 @@ RUNS_JSONL, RUNS_CSV, SUMMARY_MD = "runs.jsonl", "runs.csv", "summary.md"
 SUITE_GROUPS = (("paper", "paper-"), ("random", "random-"), ("uniform", "uniform-"),
                 ("scenarios", ("cylinder-", "cube-")))
 
-#: The columns of a row, in the order of ``runs.csv``.
+#: The columns of a row, in the order of ``runs.csv``: the run's key, task, planner, seed,
+#: model and slip, the lower bound on its task time and the ratio to it, and the rest from
+#: :meth:`~twosr_mpc.loop.result.RunResult.summary`.
 COLUMNS = (
     "key", "task", "planner", "seed", "model", "slip", "success", "status", "task_time_s",
     "lower_bound_s", "ratio_to_bound", "switches", "heater_energy_j", "final_position_m",
@@ -95,10 +99,6 @@ def _robot(robot_path: str | None):
     return load_robot(robot_path)
 
 
-def _finite_or_none(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
-
-
 def run_one(run: BenchRun, robot_path: str | None = None) -> dict:
     """Run one task in closed loop through the thermal plant and return its row (see
     :data:`COLUMNS`; ``planner_status`` is a dict, ``task_time_s`` and ``ratio_to_bound`` are
@@ -115,25 +115,14 @@ def run_one(run: BenchRun, robot_path: str | None = None) -> dict:
         controller = make_planner(run.planner, robot, run.model, dt_s=plant.dt_s)
         t0 = time.perf_counter()
         res = run_loop(controller, run.task, plant, DEFAULT_MAX_TIME_S)
-        wall = time.perf_counter() - t0
+        res.wall_s = time.perf_counter() - t0
         lb = float(task_time_lower_bound(run.task, robot, run.model).total_s)
-    c = res.compute_s
-    e = res.final_error
-    time_s = float(res.task_time_s) if res.success else None
-    return {
-        "key": run.key, "task": run.task.name, "planner": run.planner, "seed": int(run.seed),
-        "model": run.model, "slip": float(run.slip), "success": bool(res.success),
-        "status": res.status, "task_time_s": time_s, "lower_bound_s": lb,
-        "ratio_to_bound": time_s / lb if time_s is not None and lb > 0 else None,
-        "switches": res.stiffness_switches, "heater_energy_j": float(res.heater_energy_j),
-        "final_position_m": _finite_or_none(e.position_m),
-        "final_orientation_rad": _finite_or_none(e.orientation_rad),
-        "final_curvature_per_m": _finite_or_none(e.curvature_per_m),
-        "compute_p50_s": float(np.percentile(c, 50)) if c.size else 0.0,
-        "compute_p95_s": float(np.percentile(c, 95)) if c.size else 0.0,
-        "compute_max_s": float(np.max(c)) if c.size else 0.0,
-        "wall_s": wall, "planner_status": dict(res.planner_status),
-    }
+    summary = res.summary()
+    time_s = summary["task_time_s"]
+    row = {**summary, "key": run.key, "seed": int(run.seed), "slip": float(run.slip),
+           "lower_bound_s": lb,
+           "ratio_to_bound": time_s / lb if time_s is not None and lb > 0 else None}
+    return {col: row[col] for col in COLUMNS}
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -171,24 +160,48 @@ def read_rows(path: str | Path) -> dict[str, dict]:
     return rows
 
 
-#: Width of the progress bar of :func:`stderr_progress`, in characters.
-BAR_WIDTH = 24
 _COUNT = re.compile(r"^\[(\d+)/(\d+)\]")
 
 
-def progress_bar(done: int, total: int, width: int = BAR_WIDTH) -> str:
-    """A text bar such as ``|#########---------------|  37%``."""
-    share = done / total if total > 0 else 1.0
-    filled = min(width, int(round(share * width)))
-    return f"|{'#' * filled}{'-' * (width - filled)}| {share:4.0%}"
+class TqdmProgress:
+    """A progress callback for :func:`run_bench` that keeps one :mod:`tqdm` bar on stderr.
+
+    A line that starts ``[done/total]`` moves the bar (a new bar starts when the total changes
+    or the count goes back, as in a second sweep) and is written above it with
+    :meth:`tqdm.write`; any other line (a traceback) is written as it is. :meth:`close` ends the
+    bar; :func:`run_bench` calls it when the sweep ends, and the bar ends by itself when its
+    count reaches the total.
+    """
+
+    def __init__(self, desc: str = "bench") -> None:
+        self.desc = desc
+        self.bar: tqdm | None = None
+
+    def __call__(self, line: str) -> None:
+        tqdm.write(line, file=sys.stderr)  # above the bar
+        count = _COUNT.match(line)
+        if count is None:
+            return
+        done, total = int(count[1]), int(count[2])
+        if self.bar is not None and (self.bar.total != total or done < self.bar.n):
+            self.close()
+        if self.bar is None:  # starts at the first count: runs skipped or finished before it
+            self.bar = tqdm(total=total, initial=done, desc=self.desc, unit="run",
+                            file=sys.stderr, dynamic_ncols=True)
+        else:
+            self.bar.update(done - self.bar.n)
+        if done >= total:
+            self.close()
+
+    def close(self) -> None:
+        """End the bar, if one is shown."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
 
 
-def stderr_progress(line: str) -> None:
-    """A progress callback: the line on stderr, after a bar when it starts ``[done/total]``."""
-    count = _COUNT.match(line)
-    if count is not None:
-        line = f"{progress_bar(int(count[1]), int(count[2]))} {line}"
-    print(line, file=sys.stderr, flush=True)
+#: The progress callback of the command line: one tqdm bar on stderr.
+stderr_progress = TqdmProgress()
 
 
 def _describe(row: dict) -> str:
@@ -234,11 +247,17 @@ def run_bench(
     robot_path : str, optional
         The robot TOML file (default: the prototype).
     progress : callable, optional
-        Called with one line per finished run, e.g. :func:`stderr_progress`.
+        Called with one line per finished run, each starting ``[done/total]`` (and with the
+        traceback of a run that raised here), e.g. :data:`stderr_progress`; when it has a
+        ``close`` method, that is called at the end of the sweep (also when it stops on an
+        exception).
 
-    Returns the rows in the order of ``runs``; ``runs.csv`` holds the same rows and
-    ``summary.md`` their :func:`summarise`. A run that raises gets a failed row with status
-    ``error: ...`` and is not saved to runs.jsonl.
+    Returns
+    -------
+    list of dict
+        The rows in the order of ``runs``; ``runs.csv`` holds the same rows and ``summary.md``
+        their :func:`summarise`. A run that raises gets a failed row with status
+        ``error: ...`` and is not saved to runs.jsonl.
     """
     unique: dict[str, BenchRun] = {}
     for r in runs:
@@ -250,9 +269,25 @@ def run_bench(
     rows: dict[str, dict] = {k: done[k] for k in unique if k in done}
     todo = [r for k, r in unique.items() if k not in done]
     total = len(unique)
-    if progress is not None and rows:
-        progress(f"[{len(rows)}/{total}] skipping {len(rows)} finished runs ({jsonl})")
+    try:
+        if progress is not None and rows:
+            progress(f"[{len(rows)}/{total}] skipping {len(rows)} finished runs ({jsonl})")
+        _run_all(todo, rows, total, jsonl, executor, robot_path, progress)
+    finally:
+        close = getattr(progress, "close", None)
+        if callable(close):
+            close()
 
+    ordered = [rows[k] for k in unique]
+    _write_text(out / RUNS_CSV, _csv_text(ordered))
+    _write_text(out / SUMMARY_MD, summarise(ordered))
+    return ordered
+
+
+def _run_all(todo: list[BenchRun], rows: dict[str, dict], total: int, jsonl: Path,
+             executor: Executor | None, robot_path: str | None,
+             progress: Callable[[str], None] | None) -> None:
+    """Run ``todo``, appending each finished row to ``jsonl`` and to ``rows``."""
     with jsonl.open("a+", encoding="utf-8") as fh:
         fh.seek(0, 2)
         if fh.tell() > 0:  # a sweep killed mid-line: start on a fresh line
@@ -292,43 +327,6 @@ def run_bench(
                 for fut in futures:
                     fut.cancel()
                 raise
-
-    ordered = [rows[k] for k in unique]
-    _write_text(out / RUNS_CSV, _csv_text(ordered))
-    _write_text(out / SUMMARY_MD, summarise(ordered))
-    write_plots(ordered, out)
-    return ordered
-
-
-#: The pictures :func:`run_bench` writes beside the tables.
-PLOTS = {"time_cdf.png": "plot_time_cdf", "paired_scatter.png": "plot_paired_scatter",
-         "paired_bars.png": "plot_paired_bars", "compute_hist.png": "plot_compute_hist"}
-#: The paired bars are drawn only for sweeps of at most this many tasks (beyond, one bar pair
-#: per task makes a picture too wide to read; the paired scatter shows every task).
-PAIRED_BARS_MAX_TASKS = 40
-_PAIRED = ("plot_paired_bars", "plot_paired_scatter")
-
-
-def write_plots(rows: list[dict], out: Path) -> list[str]:
-    """Write the task-time CDF, the paired MPC/greedy scatter and, for at most
-    :data:`PAIRED_BARS_MAX_TASKS` tasks, bars (both only when both planners ran), and the
-    compute histogram into ``out``; returns the files written."""
-    from twosr_mpc.viz import bench_plots
-
-    planners = {r["planner"] for r in rows}
-    n_tasks = len({r["task"] for r in rows})
-    written = []
-    for fname, func in PLOTS.items():
-        if func in _PAIRED and not {"mpc", "greedy"} <= planners:
-            continue
-        if func == "plot_paired_bars" and n_tasks > PAIRED_BARS_MAX_TASKS:
-            continue
-        try:
-            getattr(bench_plots, func)(rows, out / fname)
-        except TwosrError:  # e.g. nothing succeeded to draw: the tables still stand
-            continue
-        written.append(fname)
-    return written
 
 
 def _fmt(x: float | None, spec: str = ".1f") -> str:

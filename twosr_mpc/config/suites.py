@@ -1,5 +1,18 @@
-"""Task-suite files: one ``[[task]]`` table per task, the shipped suites and the lookup of a
-shipped task by name."""
+"""Task-suite files, the shipped suites and the lookup of a shipped task by name.
+
+A suite file is TOML with an optional ``name`` and ``description`` and one ``[[task]]`` table
+per task::
+
+    [[task]]
+    name = "paper-1"
+    start = [0.26, 0.23, -0.3, 28.0, -16.0]     # x_m, y_m, phi_rad, kappa1_per_m, kappa2_per_m
+    target = [0.24, 0.21, 0.5, 28.0, 3.0]
+    # optional per-task overrides of the robot's tolerances:
+    # tolerances = { position_m = 0.005 }
+
+The paper's five pose-shape experiments ship as ``models/paper_tasks.toml``; the shipped suites
+(:data:`DEFAULT_SUITE_FILES`) are in the package's ``config/data``.
+"""
 
 from __future__ import annotations
 
@@ -17,6 +30,7 @@ __all__ = ["Suite", "load_suite", "suite_from_dict", "default_suites", "find_cas
            "DEFAULT_SUITE_FILES"]
 
 
+#: The suites shipped with the package, in the order the bench runs them.
 DEFAULT_SUITE_FILES = ("paper_tasks.toml", "random_tasks.toml", "uniform_tasks.toml",
                        "scenarios.toml")
 
@@ -30,6 +44,13 @@ class Suite:
     description: str = ""
 
     def get(self, name: str) -> Task:
+        """The task called ``name``; :class:`~twosr_mpc.InputError` when the suite has none.
+
+        Parameters
+        ----------
+        name : str
+            The task's name.
+        """
         for task in self.tasks:
             if task.name == name:
                 return task

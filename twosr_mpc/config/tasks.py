@@ -1,16 +1,10 @@
-"""Pose-shape tasks (start -> target configuration) and task-suite files.
+"""Pose-shape tasks (start -> target configuration) and the task error metric.
 
-A suite file is TOML with an optional ``name`` and ``description`` and one ``[[task]]`` table
-per task::
-
-    [[task]]
-    name = "paper-1"
-    start = [0.26, 0.23, -0.3, 28.0, -16.0]     # x_m, y_m, phi_rad, kappa1_per_m, kappa2_per_m
-    target = [0.24, 0.21, 0.5, 28.0, 3.0]
-    # optional per-task overrides of the robot's tolerances:
-    # tolerances = { position_m = 0.005 }
-
-The paper's five pose-shape experiments ship as ``models/paper_tasks.toml``.
+A :class:`Task` holds a start and a target configuration and, optionally, its own tolerances;
+:func:`task_error` measures a configuration against a target per coordinate kind (position,
+heading wrapped to (-pi, pi], curvature), :func:`error_vector` is the same error as one vector.
+Suite files (one ``[[task]]`` table per task) are read by :mod:`twosr_mpc.config.suites`,
+random tasks drawn by :mod:`twosr_mpc.config.random_tasks`.
 """
 
 from __future__ import annotations
@@ -91,6 +85,7 @@ class TaskError:
         )
 
     def as_dict(self) -> dict[str, float]:
+        """The errors by field name (``position_m``, ``orientation_rad``, ``curvature_per_m``)."""
         return dataclasses.asdict(self)
 
 
@@ -132,10 +127,12 @@ class Task:
 
     @property
     def start_q(self) -> np.ndarray:
+        """The start configuration as an array, shape (5,)."""
         return np.asarray(self.start, dtype=float)
 
     @property
     def target_q(self) -> np.ndarray:
+        """The target configuration as an array, shape (5,)."""
         return np.asarray(self.target, dtype=float)
 
 

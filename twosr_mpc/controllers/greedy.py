@@ -104,6 +104,13 @@ class GreedyPlanner:
         self._iterations = 0
 
     def reset(self, task: Task) -> None:
+        """Prepare for a new task: rigid mode, no transition pending, the iteration count at 0.
+
+        Parameters
+        ----------
+        task : Task
+            The pose-shape task to plan for.
+        """
         self._task = task
         self._mode = RIGID
         self._pending = None
@@ -137,6 +144,23 @@ class GreedyPlanner:
         return v, float(np.linalg.norm(self._w * self._error(q_next)))
 
     def make_step(self, y: Measurement) -> Command:
+        """One iteration of Algorithm 1 from the latest measurement.
+
+        Within the task's tolerances: the rigid mode with the wheels still (phase ``"lock"``).
+        While a requested stiffness change is under way: that mode with the wheels still (phase
+        ``"wait"``). Otherwise the best mode's step; the status ``"stalled"`` when no mode
+        lowers the weighted error, ``"iteration_cap"`` after ``options.max_iterations``.
+
+        Parameters
+        ----------
+        y : Measurement
+            The latest reading (time, configuration, stiffness of each segment).
+
+        Returns
+        -------
+        Command
+            Requested stiffness and input ``[v1, v2, u0, v0, r0]``.
+        """
         if self._task is None:
             raise RuntimeError("GreedyPlanner.make_step called before reset(task)")
         q = np.asarray(y.q, dtype=float)

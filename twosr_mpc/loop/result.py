@@ -1,15 +1,91 @@
-"""The result of one closed-loop task, and its JSON schema."""
+"""The result of one closed-loop task, and its JSON schema.
+
+A :class:`RunResult` is what :func:`twosr_mpc.loop.simulator.run` returns; :meth:`RunResult.to_dict`
+is the JSON that ``twosr-mpc solve --json`` writes, :func:`validate` checks such a dict (read
+back from a file, say) and :meth:`RunResult.from_dict` rebuilds the result from it::
+
+    data = json.loads(Path("out.json").read_text())
+    validate(data)                       # an InputError naming the first problem, if any
+    res = RunResult.from_dict(data)      # validates too
+    assert RunResult.from_dict(res.to_dict()).to_dict() == res.to_dict()
+
+The JSON holds the compute summary of the run but not the per-step compute times, so a rebuilt
+result keeps the summary (:attr:`RunResult.compute`) and has an empty ``compute_s``.
+:meth:`RunResult.summary` gives the figures of a run as one flat row (the benchmark's columns).
+"""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from twosr_mpc.config.tasks import Task, TaskError
+from twosr_mpc.errors import InputError, short_repr
 
-__all__ = ["RunResult"]
+__all__ = ["ComputeStats", "RunResult", "SEGMENT_STATES", "SUMMARY_KEYS", "as_result",
+           "validate"]
+
+#: The states a segment can be in (``RunResult.stiffness``).
+SEGMENT_STATES = ("rigid", "soft", "transitioning")
+
+#: The keys of :meth:`RunResult.summary`, in order.
+SUMMARY_KEYS = (
+    "task", "planner", "model", "plant", "success", "status", "task_time_s", "switches",
+    "heater_energy_j", "final_position_m", "final_orientation_rad", "final_curvature_per_m",
+    "compute_p50_s", "compute_p95_s", "compute_max_s", "wall_s", "planner_status",
+)
+
+#: Top-level keys of the JSON, in the order :meth:`RunResult.to_dict` writes them.
+_TOP_KEYS = ("success", "status", "planner", "model", "plant", "robot", "task", "task_time_s",
+             "stiffness_switches", "mode_sequence", "final_error", "heater_energy_j",
+             "saturated_steps", "planner_status", "compute", "trajectory")
+_STRING_KEYS = ("status", "planner", "model", "plant", "robot")
+_TASK_KEYS = ("name", "start", "target")
+_FINAL_ERROR_KEYS = ("position_m", "orientation_rad", "curvature_per_m")
+_COMPUTE_KEYS = ("total_s", "steps", "per_step_p50_s", "per_step_p95_s", "max_s")
+#: The trajectory's keys other than the plant's telemetry.
+_TRAJECTORY_KEYS = ("t", "q", "sigma", "stiffness", "v", "wheel_speed_rad_s")
+#: Widths of the telemetry the thermal plant records (any other telemetry: any width).
+_TELEMETRY_WIDTHS = {"temperature_c": 2, "measured_c": 2, "melt_fraction": 2,
+                     "heater_current_a": 2}
+
+
+@dataclass(frozen=True)
+class ComputeStats:
+    """The compute time of a run's controller steps: total, count, per-step p50, p95 and max
+    (s; 0 when there was no step)."""
+
+    total_s: float
+    steps: int
+    per_step_p50_s: float
+    per_step_p95_s: float
+    max_s: float
+
+    @classmethod
+    def of(cls, compute_s: np.ndarray) -> ComputeStats:
+        """The summary of per-step compute times."""
+        c = np.asarray(compute_s, dtype=float)
+
+        def pct(p: float) -> float:
+            return float(np.percentile(c, p)) if c.size else 0.0
+
+        return cls(total_s=float(np.sum(c)) if c.size else 0.0, steps=int(c.size),
+                   per_step_p50_s=pct(50), per_step_p95_s=pct(95),
+                   max_s=float(np.max(c)) if c.size else 0.0)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The ``compute`` object of the JSON (without ``wall_s``, which the result adds)."""
+        return {"total_s": self.total_s, "steps": self.steps,
+                "per_step_p50_s": self.per_step_p50_s, "per_step_p95_s": self.per_step_p95_s,
+                "max_s": self.max_s}
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
 
 
 @dataclass
@@ -19,6 +95,11 @@ class RunResult:
     Arrays are sampled at the control period; sample k holds the state at ``t[k]`` and the input
     applied from ``t[k]`` to ``t[k+1]`` (zero on the last sample). ``sigma[k]`` is 1 for a segment
     that is not rigid (soft or transitioning) and ``stiffness[k]`` names the state.
+
+    ``wall_s`` is the wall-clock time of the run when whoever ran it measured it (the command
+    line and the benchmark do); ``stored_compute`` is the compute summary of a result rebuilt
+    from its JSON (:meth:`from_dict`), which does not hold the per-step times: None means
+    "summarise ``compute_s``".
     """
 
     task: Task
@@ -40,6 +121,8 @@ class RunResult:
     heater_energy_j: float = 0.0
     planner_status: dict[str, int] = field(default_factory=dict)
     final_error: TaskError = field(default_factory=lambda: TaskError(math.nan, math.nan, math.nan))
+    wall_s: float | None = None
+    stored_compute: ComputeStats | None = None
 
     @property
     def sigma(self) -> np.ndarray:
@@ -50,11 +133,7 @@ class RunResult:
     @property
     def mode_sequence(self) -> list[list[int]]:
         """The stiffness phases in order (1 = not rigid), consecutive repeats merged."""
-        phases: list[list[int]] = []
-        for s in self.sigma.tolist():
-            if not phases or phases[-1] != s:
-                phases.append([int(s[0]), int(s[1])])
-        return phases
+        return _mode_sequence(self.sigma.tolist())
 
     @property
     def stiffness_switches(self) -> int:
@@ -62,13 +141,18 @@ class RunResult:
         sig = self.sigma
         return int(np.sum(np.abs(np.diff(sig, axis=0)))) if len(sig) > 1 else 0
 
+    @property
+    def compute(self) -> ComputeStats:
+        """The compute summary: :attr:`stored_compute`, else that of ``compute_s``."""
+        return self.stored_compute if self.stored_compute is not None else ComputeStats.of(
+            self.compute_s)
+
     def to_dict(self) -> dict:
-        """A JSON-ready dict (the ``solve --json`` output)."""
-        c = self.compute_s
-
-        def pct(p: float) -> float:
-            return float(np.percentile(c, p)) if c.size else 0.0
-
+        """A JSON-ready dict (the ``solve --json`` output; :func:`fileio.write_json` turns the
+        NaN task time of a run that failed into null)."""
+        compute = self.compute.as_dict()
+        if self.wall_s is not None:
+            compute["wall_s"] = self.wall_s
         traj = {
             "t": self.t.tolist(),
             "q": self.q.tolist(),
@@ -94,12 +178,271 @@ class RunResult:
             "heater_energy_j": self.heater_energy_j,
             "saturated_steps": self.saturated_steps,
             "planner_status": dict(self.planner_status),
-            "compute": {
-                "total_s": float(np.sum(c)) if c.size else 0.0,
-                "steps": int(c.size),
-                "per_step_p50_s": pct(50),
-                "per_step_p95_s": pct(95),
-                "max_s": float(np.max(c)) if c.size else 0.0,
-            },
+            "compute": compute,
             "trajectory": traj,
         }
+
+    @classmethod
+    def from_dict(cls, data: Any) -> RunResult:
+        """Rebuild a result from its JSON dict (:meth:`to_dict`, or a ``solve --json`` file read
+        back), after :func:`validate`; ``compute_s`` is empty and the compute summary is the
+        stored one. The task gets no tolerance overrides (the JSON does not hold them).
+
+        Raises
+        ------
+        InputError
+            When ``data`` is not a valid result (see :func:`validate`).
+        """
+        validate(data)
+        task, traj, comp, err = data["task"], data["trajectory"], data["compute"], \
+            data["final_error"]
+        telemetry = {k: _floats(v) for k, v in traj.items() if k not in _TRAJECTORY_KEYS}
+        return cls(
+            task=Task(str(task["name"]), tuple(float(x) for x in task["start"]),
+                      tuple(float(x) for x in task["target"])),
+            planner=data["planner"],
+            model=data["model"],
+            plant=data["plant"],
+            robot_name=data["robot"],
+            status=data["status"],
+            success=bool(data["success"]),
+            task_time_s=_float_or_nan(data["task_time_s"]),
+            t=_floats(traj["t"]),
+            q=_floats(traj["q"]),
+            stiffness=[(str(a), str(b)) for a, b in traj["stiffness"]],
+            v=_floats(traj["v"]),
+            wheel_speed_rad_s=_floats(traj["wheel_speed_rad_s"]),
+            compute_s=np.zeros(0),
+            telemetry=telemetry,
+            saturated_steps=int(data["saturated_steps"]),
+            heater_energy_j=float(data["heater_energy_j"]),
+            planner_status={str(k): int(v) for k, v in data["planner_status"].items()},
+            final_error=TaskError(*(_float_or_nan(err[k]) for k in _FINAL_ERROR_KEYS)),
+            wall_s=None if comp.get("wall_s") is None else float(comp["wall_s"]),
+            stored_compute=ComputeStats(
+                total_s=float(comp["total_s"]), steps=int(comp["steps"]),
+                per_step_p50_s=float(comp["per_step_p50_s"]),
+                per_step_p95_s=float(comp["per_step_p95_s"]), max_s=float(comp["max_s"])),
+        )
+
+    def summary(self) -> dict[str, Any]:
+        """The run's figures as one flat row, keys :data:`SUMMARY_KEYS`: ``task_time_s`` is None
+        when the task was not reached, a non-finite final error None, ``wall_s`` None when not
+        measured; ``switches`` is :attr:`stiffness_switches` and ``compute_*`` the per-step
+        p50, p95 and max of :attr:`compute`."""
+        e = self.final_error
+        c = self.compute
+        return {
+            "task": self.task.name, "planner": self.planner, "model": self.model,
+            "plant": self.plant, "success": bool(self.success), "status": self.status,
+            "task_time_s": float(self.task_time_s) if self.success else None,
+            "switches": self.stiffness_switches, "heater_energy_j": float(self.heater_energy_j),
+            "final_position_m": _finite_or_none(e.position_m),
+            "final_orientation_rad": _finite_or_none(e.orientation_rad),
+            "final_curvature_per_m": _finite_or_none(e.curvature_per_m),
+            "compute_p50_s": c.per_step_p50_s, "compute_p95_s": c.per_step_p95_s,
+            "compute_max_s": c.max_s, "wall_s": self.wall_s,
+            "planner_status": dict(self.planner_status),
+        }
+
+
+def as_result(result: Any) -> RunResult:
+    """``result`` as a RunResult: a RunResult (checked through its :meth:`~RunResult.to_dict`)
+    or a result's JSON dict (:meth:`RunResult.from_dict`).
+
+    Raises
+    ------
+    InputError
+        When it is neither, or does not pass :func:`validate`.
+    """
+    if isinstance(result, RunResult):
+        validate(result.to_dict())
+        return result
+    if not isinstance(result, Mapping):
+        raise InputError(f"result must be a mapping or a RunResult, got {type(result).__name__}")
+    return RunResult.from_dict(result)
+
+
+# --------------------------------------------------------------------------------------------
+# The schema
+# --------------------------------------------------------------------------------------------
+
+
+def _mode_sequence(sigma: list[list[int]]) -> list[list[int]]:
+    phases: list[list[int]] = []
+    for s in sigma:
+        if not phases or phases[-1] != s:
+            phases.append([int(s[0]), int(s[1])])
+    return phases
+
+
+def _floats(value: Any) -> np.ndarray:
+    """A validated JSON array as floats (null -> NaN)."""
+    return np.asarray(value, dtype=float)
+
+
+def _float_or_nan(value: Any) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_))
+
+
+def _keys(parent: Any, keys: tuple[str, ...], where: str) -> None:
+    if not isinstance(parent, Mapping):
+        raise InputError(f"{where} must be an object, got {type(parent).__name__}")
+    missing = [k for k in keys if k not in parent]
+    if missing:
+        raise InputError(f"{where} has no {', '.join(repr(k) for k in missing)}")
+
+
+def _number(value: Any, what: str, *, nullable: bool = False) -> None:
+    """A finite number >= 0 (or null / NaN, when nullable)."""
+    if nullable and (value is None or (_is_real(value) and math.isnan(float(value)))):
+        return
+    ok = _is_real(value)
+    try:
+        ok = ok and math.isfinite(float(value)) and float(value) >= 0.0
+    except OverflowError:
+        ok = False
+    if not ok:
+        raise InputError(f"{what} must be a finite number >= 0{' or null' if nullable else ''}, "
+                         f"got {short_repr(value)}")
+
+
+def _count(value: Any, what: str) -> None:
+    if not (_is_int(value) and value >= 0):
+        raise InputError(f"{what} must be an integer >= 0, got {short_repr(value)}")
+
+
+def _array(value: Any, what: str, tail: tuple[int, ...] | None, n: int | None = None
+           ) -> np.ndarray:
+    """``value`` as a finite float array of shape ``(n, *tail)`` (any number of rows when n is
+    None; any shape of at least one axis when tail is None)."""
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):  # ragged
+        raise InputError(f"{what} must be a rectangular array of numbers") from None
+    if raw.dtype.kind == "O" and not any(isinstance(x, (str, bytes, bool, np.bool_))
+                                         for x in raw.flat):
+        try:
+            raw = raw.astype(float)  # null -> NaN, refused below
+        except (TypeError, ValueError, OverflowError):
+            raise InputError(f"{what} must be a rectangular array of numbers") from None
+    if raw.dtype.kind not in "iuf":
+        raise InputError(f"{what} must be a rectangular array of numbers")
+    arr = raw.astype(float)
+    if tail is None:
+        if arr.ndim == 0:
+            raise InputError(f"{what} must be an array of one value per sample, got a scalar")
+    elif arr.ndim != 1 + len(tail) or arr.shape[1:] != tail:
+        want = "(" + ", ".join(["n", *(str(w) for w in tail)]) + (",)" if not tail else ")")
+        raise InputError(f"{what} must have shape {want}, got {arr.shape}")
+    if n is not None and arr.shape[0] != n:
+        raise InputError(f"{what} has {arr.shape[0]} samples, t has {n}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{what} must be finite")
+    return arr
+
+
+def _validate_trajectory(traj: Any) -> list[list[int]]:
+    """Check the trajectory; return its sigma as lists."""
+    _keys(traj, _TRAJECTORY_KEYS, "trajectory")
+    t = _array(traj["t"], "trajectory t", ())
+    n = t.shape[0]
+    if n == 0:
+        raise InputError("the trajectory is empty")
+    if np.any(np.diff(t) < 0.0):
+        raise InputError("trajectory t must be non-decreasing")
+    _array(traj["q"], "trajectory q", (5,), n)
+    sigma = _array(traj["sigma"], "trajectory sigma", (2,), n)
+    if not np.all((sigma == 0.0) | (sigma == 1.0)):
+        raise InputError("trajectory sigma must hold only 0 (rigid) and 1 (soft)")
+    raw = traj["stiffness"]
+    ok = isinstance(raw, (list, tuple)) and len(raw) == n and all(
+        isinstance(p, (list, tuple)) and len(p) == 2
+        and all(isinstance(s, str) and s in SEGMENT_STATES for s in p) for p in raw)
+    if not ok:
+        raise InputError(f"trajectory stiffness must be {n} pairs of "
+                         f"{', '.join(SEGMENT_STATES)}")
+    for k, (pair, sig) in enumerate(zip(raw, sigma.tolist(), strict=True)):
+        if [int(s != "rigid") for s in pair] != sig:
+            raise InputError(f"trajectory sigma {[int(x) for x in sig]} at sample {k} does not "
+                             f"match its stiffness {list(pair)} (1: not rigid)")
+    _array(traj["v"], "trajectory v", (5,), n)
+    _array(traj["wheel_speed_rad_s"], "trajectory wheel_speed_rad_s", (4,), n)
+    for key, value in traj.items():
+        if key not in _TRAJECTORY_KEYS:
+            width = _TELEMETRY_WIDTHS.get(str(key))
+            _array(value, f"trajectory {key}", None if width is None else (width,), n)
+    return sigma.astype(int).tolist()
+
+
+def validate(data: Any) -> None:
+    """Check a result's JSON dict (:meth:`RunResult.to_dict`, or a ``solve --json`` file read
+    back): every key, the types, the shapes and lengths of the trajectory's arrays (``t`` (n,)
+    non-decreasing with n >= 1, ``q`` (n, 5), ``sigma`` (n, 2) of 0/1 matching ``stiffness``,
+    n pairs of :data:`SEGMENT_STATES`, ``v`` (n, 5), ``wheel_speed_rad_s`` (n, 4), every other
+    key the plant's telemetry of n rows, all finite), the derived ``mode_sequence`` and
+    ``stiffness_switches``, and a task time that is a number when the task was reached and null
+    when not. Keys it does not know outside the trajectory are ignored.
+
+    Raises
+    ------
+    InputError
+        Naming the first problem found, in one line.
+    """
+    if not isinstance(data, Mapping):
+        raise InputError(f"result must be a mapping, got {type(data).__name__}")
+    _keys(data, _TOP_KEYS, "result")
+    if not isinstance(data["success"], (bool, np.bool_)):
+        raise InputError(f"result success must be true or false, got "
+                         f"{short_repr(data['success'])}")
+    for key in _STRING_KEYS:
+        if not isinstance(data[key], str):
+            raise InputError(f"result {key} must be a string, got {short_repr(data[key])}")
+    task = data["task"]
+    _keys(task, _TASK_KEYS, "result['task']")
+    if not isinstance(task["name"], str):
+        raise InputError(f"task name must be a string, got {short_repr(task['name'])}")
+    for key in ("start", "target"):
+        arr = _array(task[key], f"task {key}", ())
+        if arr.shape != (5,):
+            raise InputError(f"task {key} must be 5 numbers, got {arr.size}")
+    sigma = _validate_trajectory(data["trajectory"])
+    if data["mode_sequence"] != _mode_sequence(sigma):
+        raise InputError("result mode_sequence does not match the trajectory's stiffness")
+    switches = data["stiffness_switches"]
+    _count(switches, "result stiffness_switches")
+    if switches != int(np.sum(np.abs(np.diff(np.asarray(sigma), axis=0)))):
+        raise InputError("result stiffness_switches does not match the trajectory's stiffness")
+    if data["success"]:
+        _number(data["task_time_s"], "result task_time_s (the task was reached)")
+    elif not (data["task_time_s"] is None or (_is_real(data["task_time_s"])
+                                              and math.isnan(float(data["task_time_s"])))):
+        raise InputError(f"result task_time_s must be null when the task was not reached, "
+                         f"got {short_repr(data['task_time_s'])}")
+    err = data["final_error"]
+    _keys(err, _FINAL_ERROR_KEYS, "result['final_error']")
+    for key in _FINAL_ERROR_KEYS:
+        _number(err[key], f"final_error {key}", nullable=True)
+    _number(data["heater_energy_j"], "result heater_energy_j")
+    _count(data["saturated_steps"], "result saturated_steps")
+    status = data["planner_status"]
+    if not isinstance(status, Mapping) or not all(
+            isinstance(k, str) and _is_int(v) and v >= 0 for k, v in status.items()):
+        raise InputError("result planner_status must map names to integers >= 0, got "
+                         f"{short_repr(status)}")
+    comp = data["compute"]
+    _keys(comp, _COMPUTE_KEYS, "result['compute']")
+    _count(comp["steps"], "compute steps")
+    for key in ("total_s", "per_step_p50_s", "per_step_p95_s", "max_s"):
+        _number(comp[key], f"compute {key}")
+    if comp.get("wall_s") is not None:
+        _number(comp["wall_s"], "compute wall_s")

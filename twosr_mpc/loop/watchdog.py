@@ -54,6 +54,7 @@ class ProgressWatchdog:
         self.reset()
 
     def reset(self) -> None:
+        """Forget the motion time and the window's starting error (a new task)."""
         self._moving_s = 0.0
         self._error_at_start: float | None = None
 

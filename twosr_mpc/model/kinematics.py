@@ -333,6 +333,10 @@ def jacobian_batch(qs: object, sigma: object, robot: Robot, model: str = "exact"
     qs : array_like, shape (n, 5)
     sigma : array_like, shape (2,) or (n, 2)
         One stiffness for all, or one per configuration.
+    robot : Robot
+        The robot whose geometry sets J.
+    model : {"exact", "paper"}
+        The kinematic model.
 
     Returns
     -------

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from twosr_mpc.errors import InputError, require_number
 
-__all__ = ["FAULTS"]
+__all__ = ["FAULTS", "FaultSpec"]
 
 
 #: Faults that can be injected into :class:`ThermalPlant`.

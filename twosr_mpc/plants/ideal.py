@@ -44,6 +44,15 @@ class IdealPlant:
         self.fault: str | None = None
 
     def reset(self, q0: np.ndarray, sigma0: tuple[int, int] = RIGID) -> Measurement:
+        """Start a new task at time 0; the first reading.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (5,)
+            Initial configuration ``[x_m, y_m, phi_rad, kappa1_per_m, kappa2_per_m]``.
+        sigma0 : tuple of int
+            Initial stiffness mode (0 rigid, 1 soft per segment); both rigid by default.
+        """
         self.t_s = 0.0
         self.q = np.asarray(q0, dtype=float).copy()
         self.sigma = sigma0
@@ -59,11 +68,29 @@ class IdealPlant:
         return {}
 
     def measure(self) -> Measurement:
+        """The current reading: time, configuration and the mode's stiffness (no temperatures),
+        with the fault once the robot's LUs collided."""
         s1, s2 = self.sigma
         names = ("soft" if s1 else "rigid", "soft" if s2 else "rigid")
         return Measurement(self.t_s, self.q.copy(), names, fault=self.fault)
 
     def make_step(self, u: Command) -> Measurement:
+        """Switch to the requested stiffness at once and apply the input for one control period.
+
+        Inputs the mode does not use are dropped and a non-finite input is replaced by zeros;
+        the input is scaled uniformly so that no wheel exceeds the speed limit. A step that
+        would make the LUs collide is not taken and sets the fault ``"lu_collision"``.
+
+        Parameters
+        ----------
+        u : Command
+            The stiffness mode and the input ``[v1, v2, u0, v0, r0]`` to apply.
+
+        Returns
+        -------
+        Measurement
+            The reading at the end of the step.
+        """
         self.sigma = (int(u.sigma[0]), int(u.sigma[1]))
         v = np.asarray(u.v, dtype=float).copy()
         if not np.all(np.isfinite(v)):

@@ -1,11 +1,9 @@
-"""Plants that the closed loop drives: the ideal kinematic plant and the full thermal plant.
+"""The full thermal plant: thermal segments, wheel allocation under motor limits, slip, faults.
 
-Both take a :class:`~twosr_mpc.loop.interfaces.Command` (requested stiffness and input v) and
-return a :class:`~twosr_mpc.loop.interfaces.Measurement` one control period later.
+It takes a :class:`~twosr_mpc.loop.interfaces.Command` (requested stiffness and input v) and
+returns a :class:`~twosr_mpc.loop.interfaces.Measurement` one control period later (the ideal
+plant, :class:`~twosr_mpc.plants.ideal.IdealPlant`, does the same with instant stiffness).
 
-:class:`IdealPlant`
-    The paper's model: a requested stiffness takes effect at once; the input is scaled down
-    uniformly to the wheels' speed limit.
 :class:`ThermalPlant`
     Stiffness is thermal: the requested stiffness sets each segment's heater set-point, and
     each segment is rigid, soft or transitioning as its alloy's melt fraction says. A segment
@@ -20,8 +18,8 @@ reading at or beyond its range), ``"heater_fault"`` (heating requested but the t
 not rise), ``"transition_timeout"`` (a segment's transition overran its time limit),
 ``"lu_collision"`` (a bend would curl an LU block into the other block, into the other half's
 segment or links, or the two segments across each other
-(:func:`~twosr_mpc.model.collision.self_collision`): the motion is stopped where they touch, in both
-plants).
+(:func:`~twosr_mpc.model.collision.self_collision`): the motion is stopped where they touch, in
+both plants). The faults that can be injected are in :mod:`twosr_mpc.plants.faults`.
 """
 
 from __future__ import annotations
@@ -120,6 +118,17 @@ class ThermalPlant:
         self.reset(np.zeros(5))
 
     def reset(self, q0: np.ndarray, sigma0: tuple[int, int] = RIGID) -> Measurement:
+        """Start a new task at time 0 with fresh segments at ambient temperature, the slip
+        generator reseeded and the faults of the options pending again; the first reading.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (5,)
+            Initial configuration ``[x_m, y_m, phi_rad, kappa1_per_m, kappa2_per_m]``.
+        sigma0 : tuple of int
+            Initial stiffness mode; the thermal plant starts rigid only (anything else raises
+            :class:`~twosr_mpc.InputError`).
+        """
         if tuple(sigma0) != RIGID:
             raise InputError("the thermal plant starts with both segments rigid")
         self.t_s = 0.0
@@ -155,6 +164,8 @@ class ThermalPlant:
         }
 
     def measure(self) -> Measurement:
+        """The current reading: time, configuration, each segment's stiffness state as the
+        stiffness controller reports it, the thermistors' temperatures (C) and any fault."""
         return Measurement(self.t_s, self.q.copy(), self.thermal.stiffness,
                            np.array(self.thermal.measured_c, dtype=float), self.fault)
 
@@ -221,6 +232,23 @@ class ThermalPlant:
                 return
 
     def make_step(self, u: Command) -> Measurement:
+        """Apply ``u`` for one control period of ``dt_s``.
+
+        Injects the faults now due, drives the wheels with the inputs the segments' current
+        state allows (allocated under the motor limits, then slip and stalled wheels), steps
+        both segments' heaters towards the requested stiffness and checks for heater,
+        thermistor and transition-timeout faults.
+
+        Parameters
+        ----------
+        u : Command
+            The requested stiffness of each segment and the input ``[v1, v2, u0, v0, r0]``.
+
+        Returns
+        -------
+        Measurement
+            The reading at the end of the step.
+        """
         self._inject_due_faults()
         self._move(u)
         requested = ["soft" if int(s) else "rigid" for s in u.sigma]

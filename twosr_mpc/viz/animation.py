@@ -54,7 +54,7 @@ import tempfile
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from matplotlib.animation import FFMpegWriter, PillowWriter, writers
@@ -66,11 +66,9 @@ from matplotlib.lines import Line2D
 
 from twosr_mpc.config.params import Robot
 from twosr_mpc.errors import ConfigError, InputError, require_number
+from twosr_mpc.loop.result import SEGMENT_STATES, RunResult, as_result
 from twosr_mpc.model.geometry import robot_outline
 from twosr_mpc.viz.plotting import DEFAULT_COLORS, draw_robot
-
-if TYPE_CHECKING:  # importing the simulator pulls in python-control, which imports pyplot
-    from twosr_mpc.loop.result import RunResult
 
 __all__ = [
     "AnimationInfo",
@@ -113,7 +111,7 @@ _PIXEL_GUARD = 0.5  # figure size in inches = (pixels + 0.5) / dpi, so truncatio
 _FRAME_COUNT_TOL = 1e-9  # relative slack when counting the frames a duration needs
 _MM = 1000.0
 _MARGIN = 0.08  # free space around the robot's sweep, as a share of the larger span
-_STATES = ("rigid", "soft", "transitioning")
+_STATES = SEGMENT_STATES
 _STATE_COLORS = {"rigid": DEFAULT_COLORS["rigid"], "soft": DEFAULT_COLORS["soft"],
                  "transitioning": TRANSITION_COLOR}
 _TARGET_COLORS = {"soft": "#555555", "rigid": "#555555", "link": "#777777", "lu1": "none",
@@ -175,7 +173,7 @@ class _Run:
 
     name: str
     planner: str
-    success: bool | None
+    success: bool
     status: str
     target: np.ndarray
     t: np.ndarray
@@ -196,7 +194,8 @@ def load_result(path: str | os.PathLike[str]) -> dict[str, Any]:
     Returns
     -------
     dict
-        The parsed result; :func:`animate` checks its content.
+        The parsed result; :func:`animate` checks its content
+        (:func:`twosr_mpc.loop.result.validate`).
 
     Raises
     ------
@@ -216,82 +215,18 @@ def load_result(path: str | os.PathLike[str]) -> dict[str, Any]:
     return data
 
 
-def _bad(msg: str) -> InputError:
-    return InputError(f"cannot animate result: {msg}")
-
-
-def _member(parent: Any, key: str, where: str) -> Any:
-    if not isinstance(parent, Mapping):
-        raise _bad(f"{where} must be an object, got {type(parent).__name__}")
-    if key not in parent:
-        raise _bad(f"{where} has no {key!r}")
-    return parent[key]
-
-
-def _numbers(value: Any, shape: tuple[int | None, ...], what: str) -> np.ndarray:
-    """``value`` as finite floats of ``shape`` (``None``: any length)."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise _bad(f"{what} must be an array of numbers") from None
-    fits = arr.ndim == len(shape) and all(w is None or a == w
-                                          for a, w in zip(arr.shape, shape, strict=False))
-    if not fits:
-        want = ", ".join("n" if w is None else str(w) for w in shape)
-        raise _bad(f"{what} must have shape ({want}), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise _bad(f"{what} must be finite")
-    return arr
-
-
-def _states(traj: Mapping[str, Any], n: int) -> list[tuple[str, str]]:
-    """Each sample's segment states from ``stiffness``, else from ``sigma`` (1: soft)."""
-    if "stiffness" in traj:
-        raw = traj["stiffness"]
-        ok = isinstance(raw, list) and len(raw) == n and all(
-            isinstance(p, (list, tuple)) and len(p) == 2 and all(s in _STATES for s in p)
-            for p in raw)
-        if not ok:
-            raise _bad(f"trajectory stiffness must be {n} pairs of {', '.join(_STATES)}")
-        return [(str(a), str(b)) for a, b in raw]
-    sigma = _numbers(_member(traj, "sigma", "trajectory"), (n, 2), "trajectory sigma")
-    if not np.all((sigma == 0.0) | (sigma == 1.0)):
-        raise _bad("trajectory sigma must hold only 0 (rigid) and 1 (soft)")
-    return [(_STATES[int(a)], _STATES[int(b)]) for a, b in sigma]
-
-
-def _run_result_dict(result: Any) -> Any:
-    """A RunResult's JSON dict (anything else is returned as it is, to be refused)."""
-    from twosr_mpc.loop.result import RunResult
-
-    return result.to_dict() if isinstance(result, RunResult) else result
-
-
 def _read(result: Mapping[str, Any] | RunResult) -> _Run:
-    """Validate a solve result (a RunResult or its JSON) and take what a frame draws."""
-    data = result if isinstance(result, Mapping) else _run_result_dict(result)
-    if not isinstance(data, Mapping):
-        raise _bad(f"result must be a mapping or a RunResult, got {type(data).__name__}")
-    task = _member(data, "task", "result")
-    target = _numbers(_member(task, "target", "result['task']"), (5,), "task target")
-    traj = _member(data, "trajectory", "result")
-    t = _numbers(_member(traj, "t", "trajectory"), (None,), "trajectory t")
-    n = t.shape[0]
-    if n == 0:
-        raise _bad("the trajectory is empty")
-    if np.any(np.diff(t) < 0.0):
-        raise _bad("trajectory t must be non-decreasing")
-    q = _numbers(_member(traj, "q", "trajectory"), (n, 5), "trajectory q")
-    optional = {key: _numbers(traj[key], (n, 2), f"trajectory {key}")
-                if traj.get(key) is not None else None
-                for key in ("temperature_c", "melt_fraction")}
-    success = data.get("success")
+    """Validate a solve result (a RunResult or its JSON, by
+    :func:`twosr_mpc.loop.result.as_result`) and take what a frame draws."""
+    try:
+        res = as_result(result)
+    except InputError as exc:
+        raise InputError(f"cannot animate result: {exc}") from None
     return _Run(
-        name=str(task.get("name", "task")),
-        planner=str(data.get("planner", "?")),
-        success=success if isinstance(success, bool) else None,
-        status=str(data.get("status", "")),
-        target=target, t=t, q=q, states=_states(traj, n), **optional,
+        name=res.task.name, planner=res.planner, success=res.success, status=res.status,
+        target=res.task.target_q, t=res.t, q=res.q, states=list(res.stiffness),
+        temperature_c=res.telemetry.get("temperature_c"),
+        melt_fraction=res.telemetry.get("melt_fraction"),
     )
 
 
@@ -418,7 +353,7 @@ class _Frames:
         self.bars = self._setup_bars() if thermal else None
         self._legend()
         if title is None:
-            verdict = {True: "reached", False: "NOT reached", None: "outcome unknown"}[run.success]
+            verdict = "reached" if run.success else "NOT reached"
             title = f"{run.name}: {run.planner} planner, {verdict}"
             if run.success is False and run.status:
                 title += f" ({run.status})"
@@ -539,10 +474,11 @@ def animate(
     ----------
     result : mapping or RunResult
         A :class:`~twosr_mpc.loop.result.RunResult` or its JSON (``twosr-mpc solve --json``, read
-        with :func:`load_result`). Used: ``task.target`` and ``trajectory.t`` (n,), ``q`` (n, 5)
-        and ``stiffness`` (n pairs of ``"rigid"``, ``"soft"``, ``"transitioning"``; without it
-        ``sigma`` (n, 2), 1 meaning soft); when present ``temperature_c`` and ``melt_fraction``
-        (n, 2), and ``task.name``, ``planner``, ``success``, ``status`` for the title.
+        with :func:`load_result`), checked by :func:`twosr_mpc.loop.result.validate`. Drawn:
+        ``task.target`` and from the ``trajectory`` ``t`` (n,), ``q`` (n, 5) and ``stiffness``
+        (n pairs of ``"rigid"``, ``"soft"``, ``"transitioning"``); when the plant recorded them
+        ``temperature_c`` and ``melt_fraction`` (n, 2); and ``task.name``, ``planner``,
+        ``success``, ``status`` for the title.
     robot : Robot
         The robot the result was computed for (its geometry and thermal set-points are drawn).
     out_path : str or os.PathLike

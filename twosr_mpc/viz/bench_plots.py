@@ -6,6 +6,9 @@ The same discipline as :mod:`twosr_mpc.viz.plotting`: no :mod:`matplotlib.pyplot
 PNG is written atomically through :func:`twosr_mpc.fileio.write_atomic`, so a file is either left
 as it was or replaced by a complete picture.
 
+:func:`write_plots` writes the pictures of a sweep beside its tables (``twosr-mpc bench`` calls it
+after :func:`twosr_mpc.analysis.bench.run_bench`).
+
 Every function takes ``rows``, one mapping per benchmark run, with at least ``task``,
 ``planner``, ``seed``, ``success``, ``task_time_s`` (a number when the run succeeded, ``None``
 when it failed) and ``compute_p95_s`` (the run's 95th-percentile compute time per step, in s;
@@ -19,7 +22,8 @@ from __future__ import annotations
 import math
 import numbers
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,8 +33,8 @@ from matplotlib.figure import Figure
 from twosr_mpc.errors import TwosrError
 from twosr_mpc.fileio import write_atomic
 
-__all__ = ["REQUIRED_KEYS", "plot_time_cdf", "plot_paired_bars", "plot_paired_scatter",
-           "plot_compute_hist"]
+__all__ = ["REQUIRED_KEYS", "PLOTS", "PAIRED_BARS_MAX_TASKS", "plot_time_cdf",
+           "plot_paired_bars", "plot_paired_scatter", "plot_compute_hist", "write_plots"]
 
 #: The keys every row must have.
 REQUIRED_KEYS = ("task", "planner", "seed", "success", "task_time_s", "compute_p95_s")
@@ -305,3 +309,36 @@ def plot_compute_hist(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike
     ax.set_title("Per-run compute time, 95th percentile per step", fontsize=11)
     ax.legend(loc="upper right", fontsize=9)
     _save(fig, path)
+
+
+# --------------------------------------------------------------------------------------------
+
+#: The pictures :func:`write_plots` writes beside a sweep's tables, by file name.
+PLOTS: dict[str, Callable[[Sequence[Mapping[str, Any]], str | os.PathLike[str]], None]] = {
+    "time_cdf.png": plot_time_cdf, "paired_scatter.png": plot_paired_scatter,
+    "paired_bars.png": plot_paired_bars, "compute_hist.png": plot_compute_hist}
+#: The paired bars are drawn only for sweeps of at most this many tasks (beyond, one bar pair
+#: per task makes a picture too wide to read; the paired scatter shows every task).
+PAIRED_BARS_MAX_TASKS = 40
+_PAIRED = (plot_paired_bars, plot_paired_scatter)
+
+
+def write_plots(rows: Sequence[Mapping[str, Any]], out: str | os.PathLike[str]) -> list[str]:
+    """Write the task-time CDF, the paired MPC/greedy scatter and, for at most
+    :data:`PAIRED_BARS_MAX_TASKS` tasks, bars (both only when both planners ran), and the
+    compute histogram into the directory ``out``; returns the files written. A picture that
+    cannot be drawn (e.g. nothing succeeded) is left out: the tables still stand."""
+    planners = {r["planner"] for r in rows}
+    n_tasks = len({r["task"] for r in rows})
+    written = []
+    for fname, plot in PLOTS.items():
+        if plot in _PAIRED and not {"mpc", "greedy"} <= planners:
+            continue
+        if plot is plot_paired_bars and n_tasks > PAIRED_BARS_MAX_TASKS:
+            continue
+        try:
+            plot(rows, Path(out) / fname)
+        except TwosrError:
+            continue
+        written.append(fname)
+    return written

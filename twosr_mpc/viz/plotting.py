@@ -29,8 +29,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch, Patch, Polygon
 
 from twosr_mpc.config.params import Robot
-from twosr_mpc.errors import TwosrError
+from twosr_mpc.errors import InputError, TwosrError
 from twosr_mpc.fileio import write_atomic
+from twosr_mpc.loop.result import RunResult, as_result
 from twosr_mpc.model.geometry import robot_outline
 from twosr_mpc.model.modes import as_q, as_sigma, mode_name
 
@@ -212,75 +213,25 @@ def draw_robot(
 # --------------------------------------------------------------------------------------------
 
 
-def _fail(msg: str) -> TwosrError:
-    return TwosrError(f"cannot plot result: {msg}")
-
-
-def _array(value: Any, shape_tail: tuple[int, ...], what: str) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise _fail(f"{what} must be a rectangular array of numbers") from None
-    if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail:
-        want = "(n, " + ", ".join(str(s) for s in shape_tail) + ")" if shape_tail else "(n,)"
-        raise _fail(f"{what} must have shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise _fail(f"{what} must be finite")
-    return arr
-
-
 def _read_result(result: Any) -> dict[str, Any]:
-    """Check the parts of a solve result that the plot uses and return them as arrays."""
-    if not isinstance(result, Mapping):
-        raise _fail(f"result must be a mapping, got {type(result).__name__}")
-    for key in ("task", "trajectory"):
-        if key not in result:
-            raise _fail(f"result has no {key!r}")
-    task = result["task"]
-    if not isinstance(task, Mapping):
-        raise _fail("result['task'] must be a mapping")
-    for key in ("start", "target"):
-        if key not in task:
-            raise _fail(f"result['task'] has no {key!r}")
-    start = _array([task["start"]], (5,), "task start")[0]
-    target = _array([task["target"]], (5,), "task target")[0]
-    traj = result["trajectory"]
-    if not isinstance(traj, Mapping):
-        raise _fail("result['trajectory'] must be a mapping")
-    for key in ("t", "q", "sigma"):
-        if key not in traj:
-            raise _fail(f"result['trajectory'] has no {key!r}")
-    t = _array(traj["t"], (), "trajectory t")
-    n = t.shape[0]
-    if n == 0:
-        raise _fail("trajectory is empty")
-    if np.any(np.diff(t) < 0.0):
-        raise _fail("trajectory t must be non-decreasing")
-    q = _array(traj["q"], (5,), "trajectory q")
-    sigma = _array(traj["sigma"], (2,), "trajectory sigma")
-    if not np.all((sigma == 0.0) | (sigma == 1.0)):
-        raise _fail("trajectory sigma must hold only 0 (rigid) and 1 (soft)")
-    for what, arr in (("q", q), ("sigma", sigma)):
-        if arr.shape[0] != n:
-            raise _fail(f"trajectory {what} has {arr.shape[0]} samples, t has {n}")
-    temps = None
-    if traj.get("temperature_c") is not None:
-        temps = _array(traj["temperature_c"], (2,), "trajectory temperature_c")
-        if temps.shape[0] != n:
-            raise _fail(f"trajectory temperature_c has {temps.shape[0]} samples, t has {n}")
-    success = result.get("success")
+    """The parts of a solve result (a RunResult or its JSON, checked by
+    :func:`twosr_mpc.loop.result.as_result`) that the plot uses, as arrays."""
+    try:
+        res = as_result(result)
+    except InputError as exc:
+        raise InputError(f"cannot plot result: {exc}") from None
     return {
-        "name": str(task.get("name", "task")),
-        "planner": str(result.get("planner", "?")),
-        "model": str(result.get("model", "?")),
-        "status": str(result.get("status", "")),
-        "success": success if isinstance(success, bool) else None,
-        "start": start,
-        "target": target,
-        "t": t,
-        "q": q,
-        "sigma": sigma.astype(int),
-        "temperature_c": temps,
+        "name": res.task.name,
+        "planner": res.planner,
+        "model": res.model,
+        "status": res.status,
+        "success": res.success,
+        "start": res.task.start_q,
+        "target": res.task.target_q,
+        "t": res.t,
+        "q": res.q,
+        "sigma": res.sigma,
+        "temperature_c": res.telemetry.get("temperature_c"),
     }
 
 
@@ -389,7 +340,7 @@ def _draw_workspace(ax: Axes, data: dict[str, Any], robot: Robot, snapshots: int
 
 
 def draw_trajectory(
-    ax: Axes, result: Mapping[str, Any], robot: Robot, *, snapshots: int = 6
+    ax: Axes, result: Mapping[str, Any] | RunResult, robot: Robot, *, snapshots: int = 6
 ) -> None:
     """Draw a solve result on ``ax`` in millimetres, as the left panel of :func:`plot_result`.
 
@@ -456,10 +407,7 @@ def _draw_histories(axes: list[Axes], data: dict[str, Any], robot: Robot) -> Non
 
 
 def _title(data: dict[str, Any]) -> str:
-    if data["success"] is None:
-        verdict = "outcome unknown"
-    else:
-        verdict = "succeeded" if data["success"] else "FAILED"
+    verdict = "succeeded" if data["success"] else "FAILED"
     status = f" ({data['status']})" if data["status"] else ""
     duration = data["t"][-1] - data["t"][0]
     return (
@@ -478,13 +426,14 @@ def _build_figure(data: dict[str, Any], robot: Robot, snapshots: int) -> Figure:
     axes = [first] + [fig.add_subplot(grid[i, 1], sharex=first) for i in range(1, nrows)]
     _draw_workspace(ax_ws, data, robot, snapshots)
     _draw_histories(axes, data, robot)
-    color = "black" if data["success"] is not False else "#b00000"
+    color = "black" if data["success"] else "#b00000"
     fig.suptitle(_title(data), fontsize=13, color=color)
     return fig
 
 
 def plot_result(
-    result: Mapping[str, Any], robot: Robot, path: str | os.PathLike[str], *, snapshots: int = 6
+    result: Mapping[str, Any] | RunResult, robot: Robot, path: str | os.PathLike[str], *,
+    snapshots: int = 6,
 ) -> None:
     """Write a PNG picture of a solve result.
 
@@ -497,11 +446,12 @@ def plot_result(
 
     Parameters
     ----------
-    result : mapping
-        The JSON of ``twosr-mpc solve --json``: ``task`` (``name``, ``start``, ``target``),
-        ``planner``, ``model``, ``success``, ``status`` and ``trajectory`` (``t`` (n,), ``q``
-        (n, 5), ``sigma`` (n, 2) of 0/1, optionally ``temperature_c`` (n, 2)). Sample k's
-        stiffness is taken to hold until sample k+1.
+    result : mapping or RunResult
+        A :class:`~twosr_mpc.loop.result.RunResult` or its JSON (``twosr-mpc solve --json``),
+        checked by :func:`twosr_mpc.loop.result.validate`. Drawn: ``task`` (``name``,
+        ``start``, ``target``), ``planner``, ``model``, ``success``, ``status`` and from the
+        ``trajectory`` ``t``, ``q``, ``sigma`` and, when the plant recorded it,
+        ``temperature_c``. Sample k's stiffness is taken to hold until sample k+1.
     robot : Robot
         The robot the result was computed for.
     path : str or os.PathLike
@@ -514,8 +464,9 @@ def plot_result(
     Raises
     ------
     TwosrError
-        (a ``ValueError``) if the result lacks a part the plot needs or a part is malformed, or if
-        ``snapshots`` is not a positive integer; nothing is written then.
+        (a ``ValueError``; an :class:`~twosr_mpc.errors.InputError` naming the problem) if the
+        result is not a valid result, or if ``snapshots`` is not a positive integer; nothing is
+        written then.
     OSError
         If the file cannot be written (e.g. the directory does not exist); no file is left.
     """

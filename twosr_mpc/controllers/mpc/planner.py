@@ -175,6 +175,14 @@ class MPCPlanner:
     # -- state ---------------------------------------------------------------------------------
 
     def reset(self, task: Task) -> None:
+        """Prepare for a new task: a fresh thermal estimate at ambient temperature, no
+        schedule, the motion NLPs' warm starts and the greedy fall-back reset.
+
+        Parameters
+        ----------
+        task : Task
+            The pose-shape task to plan for.
+        """
         self._task = task
         self._estimator = FibreThermal(self.robot)
         self._heater = (0, 0)
@@ -381,6 +389,20 @@ class MPCPlanner:
     # -- the step ------------------------------------------------------------------------------
 
     def make_step(self, y: Measurement) -> Command:
+        """One MPC step from the latest measurement (estimate, plan the modes when due, move;
+        see the module docstring).
+
+        Parameters
+        ----------
+        y : Measurement
+            The latest reading (time, configuration, stiffness of each segment).
+
+        Returns
+        -------
+        Command
+            Heater requests as the stiffness and the input ``[v1, v2, u0, v0, r0]`` (never
+            non-finite); ``info["planner_status"]`` is one of :data:`PLANNER_STATUSES`.
+        """
         if self._task is None:
             raise RuntimeError("MPCPlanner.make_step called before reset(task)")
         th = self.robot.thermal

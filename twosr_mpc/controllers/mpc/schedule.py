@@ -228,10 +228,12 @@ class Schedule:
 
     @property
     def bend_at_s(self) -> tuple[float, float]:
+        """When each segment's first cycle starts bending (0 for a segment without one)."""
         return self._first("bend_at_s")
 
     @property
     def heat_off_s(self) -> tuple[float, float]:
+        """When each segment's first cycle stops heating (0 for a segment without one)."""
         return self._first("heat_off_s")
 
     @property
