@@ -95,20 +95,29 @@ def test_every_module_has_a_layer():
         _layer(name)
 
 
-@pytest.mark.parametrize("name", sorted(IMPORTS))
-def test_no_import_runs_upwards(name):
-    path, imports = IMPORTS[name]
+def _violations(name: str, imports: list[tuple[int, str]]) -> list[str]:
+    """Why each import of module ``name`` breaks the layers (empty when none does)."""
     mine = _layer(name)
     room = _owner(name, PEERS)
+    out = []
     for line, target in imports:
         if not target.startswith("twosr_mpc"):
             continue
-        where = f"{path.relative_to(PACKAGE.parent)}:{line} imports {target}"
-        assert _layer(target) <= mine, f"{where}, a higher layer"
+        where = f"line {line} imports {target}"
+        if _layer(target) > mine:
+            out.append(f"{where}, a higher layer")
         other = _owner(target, PEERS)
-        assert room is None or other is None or other == room, f"{where}, a peer room"
-        if not name.startswith("twosr_mpc.testing"):
-            assert not target.startswith("twosr_mpc.testing"), f"{where}, a test oracle"
+        if room is not None and other is not None and other != room:
+            out.append(f"{where}, a peer room")
+        if not name.startswith("twosr_mpc.testing") and target.startswith("twosr_mpc.testing"):
+            out.append(f"{where}, a test oracle")
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(IMPORTS))
+def test_no_import_runs_upwards(name):
+    path, imports = IMPORTS[name]
+    assert _violations(name, imports) == [], str(path.relative_to(PACKAGE.parent))
 
 
 def test_only_viz_imports_matplotlib():
@@ -120,13 +129,22 @@ def test_only_viz_imports_matplotlib():
 
 
 def test_the_layers_checker_sees_a_violation(tmp_path):
-    """The checker itself fails on an upward import (so the tests above can fail)."""
+    """The checker itself fails on each kind of bad import (so the tests above can fail)."""
     bad = tmp_path / "bad.py"
-    bad.write_text("from twosr_mpc.controllers.greedy import GreedyPlanner\n")
-    [(line, target)] = _imports(bad)
-    assert (line, target) == (1, "twosr_mpc.controllers.greedy")
-    assert _layer(target) > _layer("twosr_mpc.plants.thermal") - 1
-    assert _owner(target, PEERS) != _owner("twosr_mpc.plants.thermal", PEERS)
+    bad.write_text("from twosr_mpc.controllers.greedy import GreedyPlanner\n"
+                   "import twosr_mpc.testing.reference\n"
+                   "from twosr_mpc.plants import make_plant\n")
+    imports = _imports(bad)
+    assert imports == [(1, "twosr_mpc.controllers.greedy"), (2, "twosr_mpc.testing.reference"),
+                       (3, "twosr_mpc.plants")]
+    assert _violations("twosr_mpc.plants.thermal", imports[:1]) == [
+        "line 1 imports twosr_mpc.controllers.greedy, a peer room"]
+    assert _violations("twosr_mpc.model.kinematics", imports) == [
+        "line 1 imports twosr_mpc.controllers.greedy, a higher layer",
+        "line 2 imports twosr_mpc.testing.reference, a higher layer",
+        "line 2 imports twosr_mpc.testing.reference, a test oracle",
+        "line 3 imports twosr_mpc.plants, a higher layer"]
+    assert _violations("twosr_mpc.cli", imports[2:]) == []
 
 
 def _loaded_after(module: str) -> list[str]:
