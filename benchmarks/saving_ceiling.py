@@ -1,14 +1,16 @@
-"""How much shorter than greedy's any planner could make the tasks of a bench sweep.
+"""How much shorter than the greedy baseline's any planner could make the tasks of a bench sweep.
 
-Usage: ``python benchmarks/saving_ceiling.py bench-out/runs.jsonl``
+Usage: ``python benchmarks/saving_ceiling.py bench-out/runs.jsonl [--baseline NAME]``
 
-Per kind of task (how many segments are to be reshaped: 0, 1 or 2) and group (the paper's, the
-random suite, the scenarios): greedy's mean task time, the MPC's mean saving against it, and the
-*ceiling*, the mean saving of a planner that took the least possible time on every task:
+The baseline is by default the per-task faster of the two greedy planners
+(:data:`twosr_mpc.analysis.comparison.FASTER_GREEDY`); ``--baseline greedy`` or
+``greedy-weighted`` takes one alone. Per kind of task (how many segments are to be reshaped: 0, 1
+or 2) and group (the paper's, the random suites, the scenarios): the baseline's mean task time,
+the MPC's mean saving against it, and the *ceiling*, the mean saving of a planner that took the
+least possible time on every task:
 
 * a task that reshapes a segment: the proven lower bound of :mod:`twosr_mpc.analysis.bounds` (no
-planner
-  through the thermal plant can beat it, so this ceiling is itself an upper bound);
+  planner through the thermal plant can beat it, so this ceiling is itself an upper bound);
 * a rigid-only drive, whose proven bound (wheel-speed limits alone) is loose: the optimum of the
   minimum-time drive NLP on a fine grid (:class:`~twosr_mpc.controllers.mpc.drive.MinTimeDrive` with
   200 steps, the whole tolerance as the goal ball, from rest, a first step of 1 ms): a numerical
@@ -24,8 +26,8 @@ import statistics
 import numpy as np
 
 from twosr_mpc import load_robot
-from twosr_mpc.analysis.bench import SUITE_GROUPS
-from twosr_mpc.config.suites import find_case
+from twosr_mpc.analysis.comparison import BASELINES, FASTER_GREEDY, baseline_row
+from twosr_mpc.config.suites import SUITE_GROUPS, find_case
 from twosr_mpc.controllers.mpc.drive import DriveOptions, MinTimeDrive
 
 #: Steps of the fine minimum-time drive, and the length of its first step (s).
@@ -36,6 +38,7 @@ FIRST_STEP_S = 1e-3
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", help="runs.jsonl of a bench sweep with the mpc and greedy planners")
+    parser.add_argument("--baseline", choices=BASELINES, default=FASTER_GREEDY)
     args = parser.parse_args()
     robot = load_robot()
     drive = MinTimeDrive(robot, options=DriveOptions(horizon=FINE_STEPS, max_cpu_s=60.0,
@@ -46,18 +49,20 @@ def main() -> None:
     for r in rows:
         if r["success"]:
             by.setdefault(r["task"], {})[r["planner"]] = r
-    print("| tasks | segments reshaped | n | greedy mean (s) | MPC saving | ceiling |")
+    print(f"baseline: {args.baseline}")
+    print("| tasks | segments reshaped | n | baseline mean (s) | MPC saving | ceiling |")
     print("|---|---|---|---|---|---|")
     for name, prefix in SUITE_GROUPS:
         kinds: dict[int, list[tuple[float, float, float]]] = {}
         for task_name, pair in sorted(by.items()):
-            if not task_name.startswith(prefix) or not {"mpc", "greedy"} <= set(pair):
+            base = baseline_row(pair, args.baseline)
+            if not task_name.startswith(prefix) or "mpc" not in pair or base is None:
                 continue
             task = find_case(task_name, robot)
             tol = task.tol(robot)
             kind = int(np.sum(np.abs(task.target_q[3:] - task.start_q[3:])
                               > tol.curvature_per_m))
-            greedy = pair["greedy"]["task_time_s"]
+            greedy = base["task_time_s"]
             best = pair["mpc"]["lower_bound_s"]
             if kind == 0:
                 drive.reset()

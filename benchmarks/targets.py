@@ -1,51 +1,46 @@
-"""The MPC's targets, checked on the rows of a ``twosr-mpc bench`` sweep with both planners.
+"""The MPC's targets, checked on the rows of a ``twosr-mpc bench`` sweep with the MPC and the
+greedy baselines.
 
 Usage: ``python benchmarks/targets.py bench-out/runs.jsonl``
 
-Per group of tasks (the paper's, the two random suites, the scenarios): MPC never slower than
-greedy (paired by task and seed), mean task-time saving, switches never more, success rate,
-median ratio to the lower bound, worst compute p95 per step and worst wall time of a task. Compute
-figures are only meaningful from a sweep run with ``-j 1`` (parallel runs share the cores).
+First, per group of tasks (the paper's, the two random suites, the scenarios, all) and per
+baseline (the per-task faster greedy, then Algorithm 1 and the weighted variant alone), paired by
+task, seed, model and slip: the baseline's mean time, the MPC's mean saving, whether it was never
+slower and never switched more, and both success rates
+(:func:`twosr_mpc.analysis.comparison.comparison_table`). Then the MPC's own figures per group:
+median ratio to the lower bound, worst compute p95 per step and worst wall time of a task.
+Compute figures are only meaningful from a sweep run with ``-j 1`` (parallel runs share the
+cores).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 
-from twosr_mpc.analysis.bench import SUITE_GROUPS
+from twosr_mpc.analysis.bench import read_rows
+from twosr_mpc.analysis.comparison import comparison_table
+from twosr_mpc.config.suites import SUITE_GROUPS
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", help="runs.jsonl of a bench sweep")
     args = parser.parse_args()
-    with open(args.runs, encoding="utf-8") as fh:
-        rows = [json.loads(line) for line in fh if line.strip()]
-    pairs: dict[tuple, dict] = {}
-    for r in rows:
-        pairs.setdefault((r["task"], r["seed"], r["model"], r["slip"]), {})[r["planner"]] = r
-    print("| tasks | pairs | never slower | slower on | mean saving | switches never more | "
-          "MPC success | median MPC / bound | worst p95 (ms) | worst wall (s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for name, prefix in SUITE_GROUPS:
-        group = [p for (task, *_), p in pairs.items() if task.startswith(prefix)
-                 and "mpc" in p and "greedy" in p]
-        if not group:
+    rows = list(read_rows(args.runs).values())
+    print(comparison_table(rows))
+    print("| tasks | MPC runs | median MPC / bound | worst p95 (ms) | worst wall (s) |")
+    print("|---|---|---|---|---|")
+    for name, prefix in [*SUITE_GROUPS, ("all", "")]:
+        mpc = [r for r in rows if r["planner"] == "mpc" and r["task"].startswith(prefix)]
+        if not mpc:
             continue
-        both = [(p["mpc"], p["greedy"]) for p in group
-                if p["mpc"]["success"] and p["greedy"]["success"]]
-        slower = [m["task"] for m, g in both if m["task_time_s"] > g["task_time_s"] + 1e-6]
-        saving = statistics.mean(1 - m["task_time_s"] / g["task_time_s"] for m, g in both)
-        more = sum(m["switches"] > g["switches"] for m, g in both)
-        success = sum(p["mpc"]["success"] for p in group) / len(group)
-        ratios = [p["mpc"]["ratio_to_bound"] for p in group if p["mpc"]["ratio_to_bound"]]
-        p95 = max(p["mpc"]["compute_p95_s"] for p in group) * 1e3
-        wall = max(p["mpc"]["wall_s"] for p in group)
-        print(f"| {name} | {len(group)} | {'yes' if not slower else 'no'} | "
-              f"{', '.join(slower) or '-'} | {saving:.1%} | {'yes' if not more else 'no'} | "
-              f"{success:.0%} | {statistics.median(ratios):.3f} | {p95:.1f} | {wall:.1f} |")
+        ratios = [r["ratio_to_bound"] for r in mpc if r.get("ratio_to_bound")]
+        p95 = [r["compute_p95_s"] for r in mpc if r.get("compute_p95_s") is not None]
+        wall = [r["wall_s"] for r in mpc if r.get("wall_s") is not None]
+        median = f"{statistics.median(ratios):.3f}" if ratios else "—"
+        print(f"| {name} | {len(mpc)} | {median} | {max(p95, default=0.0) * 1e3:.1f} | "
+              f"{max(wall, default=0.0):.1f} |")
 
 
 if __name__ == "__main__":

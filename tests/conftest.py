@@ -15,14 +15,15 @@ def robot() -> twosr_mpc.Robot:
 
 
 @functools.cache
-def greedy_paper_result(name: str):
-    """The greedy planner's closed-loop run of a paper task through the thermal plant, computed
-    once per session (several test modules compare against it)."""
+def greedy_paper_result(name: str, planner: str = "greedy"):
+    """A greedy planner's closed-loop run of a paper task through the thermal plant (Algorithm 1
+    by default, or ``"greedy-weighted"``), computed once per session (several test modules
+    compare against it)."""
     from twosr_mpc.config.suites import find_case
     from twosr_mpc.simulate import solve
 
     robot = twosr_mpc.load_robot()
-    return solve(find_case(name, robot), robot, "greedy")
+    return solve(find_case(name, robot), robot, planner)
 
 
 @pytest.fixture(scope="session")

@@ -141,3 +141,31 @@ def test_write_plots_skips_what_cannot_be_drawn(tmp_path):
              "task_time_s": None, "compute_p95_s": None}]
     assert write_plots(rows, tmp_path) == ["time_cdf.png"]
     assert [p.name for p in tmp_path.iterdir()] == ["time_cdf.png"]
+
+
+@pytest.mark.parametrize("plot", PAIRED)
+def test_paired_plots_take_the_per_task_faster_greedy(tmp_path, plot):
+    """With both greedy planners the pairs are drawn against the faster one per task; a
+    baseline without rows is named in the error."""
+    from twosr_mpc.analysis.comparison import FASTER_GREEDY, faster_greedy_rows
+
+    rows = _rows()
+    rows += [dict(r, planner="greedy-weighted", task_time_s=r["task_time_s"] * 0.9)
+             for r in rows if r["planner"] == "greedy" and r["success"]]
+    faster = faster_greedy_rows(rows)
+    # the weighted copies are faster wherever greedy reached; task-3, which no greedy reached,
+    # keeps Algorithm 1's failure as its baseline
+    assert {r["baseline_planner"] for r in faster if r["success"]} == {"greedy-weighted"}
+    assert {r["task"] for r in faster if not r["success"]} == {"task-3"}
+    plot([*rows, *faster], tmp_path / "p.png", baseline=FASTER_GREEDY)
+    _assert_png(tmp_path / "p.png")
+    with pytest.raises(ValueError, match="no rows of planner 'faster greedy'"):
+        plot(_rows(), tmp_path / "q.png", baseline=FASTER_GREEDY)
+    assert not (tmp_path / "q.png").exists()
+
+
+def test_write_plots_pairs_with_the_weighted_greedy_alone(tmp_path):
+    """A sweep of the MPC and the weighted variant alone still gets its paired pictures."""
+    rows = [dict(r, planner="greedy-weighted") if r["planner"] == "greedy" else r
+            for r in _rows()]
+    assert "paired_scatter.png" in write_plots(rows, tmp_path)

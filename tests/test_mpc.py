@@ -26,13 +26,16 @@ TIME_SLACK_S = 1e-6
 @pytest.mark.parametrize("name", PAPER)
 @pytest.mark.closed_loop
 def test_mpc_reaches_paper_task_and_beats_greedy(robot, greedy_paper, name):
+    """Never slower and never more switches than either greedy baseline (so than the faster)."""
     res = solve(find_case(name, robot), robot, "mpc")
     assert res.success, res.status
     assert res.final_error.within(robot.tolerances)
     assert res.stiffness[-1] == ("rigid", "rigid")
-    greedy = greedy_paper(name)
-    assert res.task_time_s <= greedy.task_time_s + TIME_SLACK_S
-    assert res.stiffness_switches <= greedy.stiffness_switches
+    for planner in ("greedy", "greedy-weighted"):
+        greedy = greedy_paper(name, planner)
+        assert greedy.success and greedy.planner == planner
+        assert res.task_time_s <= greedy.task_time_s + TIME_SLACK_S, planner
+        assert res.stiffness_switches <= greedy.stiffness_switches, planner
     assert res.planner_status.get("greedy", 0) == 0
     assert np.all(np.isfinite(res.v))
 

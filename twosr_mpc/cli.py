@@ -22,7 +22,7 @@ from twosr_mpc import __version__
 from twosr_mpc.config.params import Robot, load_robot
 from twosr_mpc.config.suites import find_case
 from twosr_mpc.config.tasks import Task, task_configuration
-from twosr_mpc.controllers import PLANNERS
+from twosr_mpc.controllers import GREEDY_PLANNERS, PLANNERS
 from twosr_mpc.errors import InputError, TwosrError, require_count, require_number
 from twosr_mpc.fileio import write_json
 from twosr_mpc.loop.result import RunResult
@@ -45,6 +45,8 @@ _NUMERIC_OPTIONS = ("--start", "--target", "--sigma", "--velocity", "--slip", "-
 _NEGATIVE = re.compile(r"^-(?:[\d.]|inf|nan)|^-[^-].*,", re.IGNORECASE)
 #: Most parallel worker processes of ``bench -j`` and most runs of one sweep.
 MAX_JOBS = 256
+#: The bench's planners unless ``--planners`` says otherwise: both greedy baselines and the MPC.
+DEFAULT_BENCH_PLANNERS = ",".join((*GREEDY_PLANNERS, "mpc"))
 MAX_BENCH_RUNS = 1_000_000
 
 
@@ -100,7 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     which.add_argument("--case", metavar="NAME", help="a shipped task, e.g. paper-1")
     p.add_argument("--target", metavar="X,Y,PHI,K1,K2", help="target configuration (with --start)")
     p.add_argument("--planner", default="mpc", choices=PLANNERS,
-                   help="mpc: the mixed-integer MPC (default); greedy: the paper's Algorithm 1")
+                   help="mpc: the mixed-integer MPC (default); greedy: the paper's Algorithm 1; "
+                        "greedy-weighted: its weighted variant")
     p.add_argument("--model", default="exact", choices=MODELS)
     p.add_argument("--robot", metavar="FILE", help="robot TOML file (default: the prototype)")
     p.add_argument("--plant", default="thermal", choices=PLANTS,
@@ -159,8 +162,9 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="run planners over task suites and seeds (resumable)")
     b.add_argument("--suite", action="append", default=[], metavar="FILE",
                    help="task-suite TOML file; repeatable (default: the shipped suites)")
-    b.add_argument("--planners", default="greedy,mpc", metavar="P1,P2",
-                   help=f"comma-separated planners ({', '.join(PLANNERS)}; default greedy,mpc)")
+    b.add_argument("--planners", default=DEFAULT_BENCH_PLANNERS, metavar="P1,P2",
+                   help=f"comma-separated planners ({', '.join(PLANNERS)}; default "
+                        f"{DEFAULT_BENCH_PLANNERS})")
     b.add_argument("--model", default="exact", choices=MODELS)
     b.add_argument("--slip", type=float, default=0.0, metavar="SIGMA",
                    help=f"relative wheel-slip noise (standard deviation, 0 to {MAX_SLIP_SIGMA:g}, "

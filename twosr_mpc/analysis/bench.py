@@ -2,8 +2,8 @@
 
 ::
 
-    runs = [BenchRun(task, planner, seed) for task in tasks for planner in ("greedy", "mpc")
-            for seed in range(3)]
+    runs = [BenchRun(task, planner, seed) for task in tasks
+            for planner in ("greedy", "greedy-weighted", "mpc") for seed in range(3)]
     rows = run_bench(runs, executor=None, out_dir="bench-out")
 
 Every finished run is appended at once to ``out_dir/runs.jsonl`` (one JSON object a line,
@@ -43,7 +43,10 @@ from typing import IO, Any
 
 from tqdm import tqdm
 
+from twosr_mpc.analysis.comparison import comparison_table
+from twosr_mpc.config.suites import SUITE_GROUPS
 from twosr_mpc.config.tasks import Task
+from twosr_mpc.controllers import GREEDY_PLANNERS
 from twosr_mpc.fileio import jsonable, write_atomic
 
 __all__ = ["BenchRun", "COLUMNS", "run_one", "run_bench", "summarise", "read_rows",
@@ -52,10 +55,6 @@ __all__ = ["BenchRun", "COLUMNS", "run_one", "run_bench", "summarise", "read_row
 
 RUNS_JSONL, RUNS_CSV, SUMMARY_MD = "runs.jsonl", "runs.csv", "summary.md"
 
-#: The shipped suites by the prefixes of their task names (a row names its task, not its
-#: suite): (group name, prefix or tuple of prefixes for ``str.startswith``).
-SUITE_GROUPS = (("paper", "paper-"), ("random", "random-"), ("uniform", "uniform-"),
-                ("scenarios", ("cylinder-", "cube-")))
 
 #: The columns of a row, in the order of ``runs.csv``: the run's key, task, planner, seed,
 #: model and slip, the lower bound on its task time and the ratio to it, and the rest from
@@ -346,7 +345,11 @@ def summarise(rows: list[dict]) -> str:
     runs, success rate, median and mean task time of the reached runs, the mean ratio of the task
     time to the greedy planner's on the same task, seed, model and slip (both reached; when greedy
     ran), the median ratio to the lower bound, the mean switches, the mean heater energy and the
-    largest per-run compute p95."""
+    largest per-run compute p95.
+
+    When the MPC and a greedy planner both ran, a second table follows: the MPC against each
+    baseline (the per-task faster greedy, then each greedy alone) per group of tasks
+    (:func:`twosr_mpc.analysis.comparison.comparison_table`)."""
     groups: dict[tuple, list[dict]] = {}
     for row in rows:
         groups.setdefault((row["planner"], row["model"], row["slip"]), []).append(row)
@@ -373,4 +376,9 @@ def summarise(rows: list[dict]) -> str:
             f"| {_fmt(_median(times))} | {_fmt(_mean(times))} | {_fmt(_mean(to_greedy), '.3f')} "
             f"| {_fmt(_median(bound), '.3f')} | {_fmt(_mean(switches))} "
             f"| {_fmt(_mean(energy), '.0f')} | {_fmt(max(p95) * 1e3 if p95 else None, '.2f')} |")
-    return "\n".join(lines) + "\n"
+    text = "\n".join(lines) + "\n"
+    planners = {r["planner"] for r in rows}
+    if "mpc" in planners and planners & set(GREEDY_PLANNERS):
+        text += "\nThe MPC against the greedy baselines, paired by task, seed, model and slip:\n\n"
+        text += comparison_table(rows)
+    return text

@@ -27,12 +27,17 @@ from twosr_mpc.config.tasks import Task
 from twosr_mpc.errors import ConfigError, InputError
 
 __all__ = ["Suite", "load_suite", "suite_from_dict", "default_suites", "find_case",
-           "DEFAULT_SUITE_FILES"]
+           "DEFAULT_SUITE_FILES", "SUITE_GROUPS"]
 
 
 #: The suites shipped with the package, in the order the bench runs them.
 DEFAULT_SUITE_FILES = ("paper_tasks.toml", "random_tasks.toml", "uniform_tasks.toml",
                        "scenarios.toml")
+
+#: The shipped suites by the prefixes of their task names (a bench row names its task, not its
+#: suite): (group name, prefix or tuple of prefixes for ``str.startswith``).
+SUITE_GROUPS = (("paper", "paper-"), ("random", "random-"), ("uniform", "uniform-"),
+                ("scenarios", ("cylinder-", "cube-")))
 
 
 @dataclass(frozen=True)

@@ -24,12 +24,14 @@ import numbers
 import os
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from twosr_mpc.analysis.comparison import FASTER_GREEDY, faster_greedy_rows
+from twosr_mpc.controllers import GREEDY_PLANNERS
 from twosr_mpc.errors import TwosrError
 from twosr_mpc.fileio import write_atomic
 
@@ -40,7 +42,8 @@ __all__ = ["REQUIRED_KEYS", "PLOTS", "PAIRED_BARS_MAX_TASKS", "plot_time_cdf",
 REQUIRED_KEYS = ("task", "planner", "seed", "success", "task_time_s", "compute_p95_s")
 
 #: Planner colours (others cycle through the default palette).
-PLANNER_COLORS = {"mpc": "#1f77b4", "greedy": "#ff7f0e"}
+PLANNER_COLORS = {"mpc": "#1f77b4", "greedy": "#ff7f0e", "greedy-weighted": "#bcbd22",
+                  FASTER_GREEDY: "#d95f02"}
 _PALETTE = ("#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
 
 
@@ -118,28 +121,29 @@ def _save(fig: Figure, path: str | os.PathLike[str]) -> None:
     write_atomic(path, lambda fh: fig.savefig(fh, format="png"), binary=True)
 
 
-def _pairs(rows: list[Mapping[str, Any]], what: str
+def _pairs(rows: list[Mapping[str, Any]], what: str, baseline: str
            ) -> tuple[list[str], dict[tuple[str, str], dict[Any, Mapping[str, Any]]]]:
-    """The tasks run by both mpc and greedy with a common seed, in order of appearance, and the
-    runs by (task, planner) and seed; a TwosrError when there are none."""
-    pair = ("mpc", "greedy")
+    """The tasks run by both mpc and the baseline with a common seed, in order of appearance,
+    and the runs by (task, planner) and seed; a TwosrError when there are none."""
+    pair = ("mpc", baseline)
     missing = [p for p in pair if not any(r["planner"] == p for r in rows)]
     if missing:
-        raise _fail(what, f"no rows of planner {missing[0]!r} (need both mpc and greedy)")
+        raise _fail(what, f"no rows of planner {missing[0]!r} (need both mpc and {baseline})")
     by: dict[tuple[str, str], dict[Any, Mapping[str, Any]]] = {}
     for r in rows:
         if r["planner"] in pair:
             by.setdefault((r["task"], r["planner"]), {})[r["seed"]] = r
     tasks = [t for t in dict.fromkeys(r["task"] for r in rows)
-             if (t, "mpc") in by and (t, "greedy") in by
-             and set(by[t, "mpc"]) & set(by[t, "greedy"])]
+             if (t, "mpc") in by and (t, baseline) in by
+             and set(by[t, "mpc"]) & set(by[t, baseline])]
     if not tasks:
-        raise _fail(what, "no task has a seed run by both mpc and greedy")
+        raise _fail(what, f"no task has a seed run by both mpc and {baseline}")
     return tasks, by
 
 
-def _common_seeds(by: dict[tuple[str, str], dict[Any, Mapping[str, Any]]], task: str) -> list:
-    return sorted(set(by[task, "mpc"]) & set(by[task, "greedy"]), key=repr)
+def _common_seeds(by: dict[tuple[str, str], dict[Any, Mapping[str, Any]]], task: str,
+                  baseline: str) -> list:
+    return sorted(set(by[task, "mpc"]) & set(by[task, baseline]), key=repr)
 
 
 # --------------------------------------------------------------------------------------------
@@ -175,17 +179,20 @@ def plot_time_cdf(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str
     _save(fig, path)
 
 
-def plot_paired_bars(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str]) -> None:
-    """Write, per task, the MPC and greedy task times as side-by-side bars.
+def plot_paired_bars(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str],
+                     baseline: str = "greedy") -> None:
+    """Write, per task, the MPC's and the baseline's task times as side-by-side bars.
 
     The runs are paired by task and seed: only the seeds run by both planners on a task count.
     A bar is the mean task time over those seeds' successful runs; a task whose runs failed for
     a planner gets a ``k/n failed`` note above its bar (a hatched empty bar when none succeeded).
-    Needs rows of both the ``mpc`` and the ``greedy`` planner; other planners are ignored.
+    Needs rows of both the ``mpc`` and the ``baseline`` planner (``greedy`` by default; the
+    per-task :data:`~twosr_mpc.analysis.comparison.FASTER_GREEDY` rows of
+    :func:`~twosr_mpc.analysis.comparison.faster_greedy_rows` work too); others are ignored.
     """
     what = "paired task-time bars"
-    tasks, by = _pairs(_check_rows(rows, what), what)
-    pair = ("mpc", "greedy")
+    tasks, by = _pairs(_check_rows(rows, what), what, baseline)
+    pair = ("mpc", baseline)
     fig, ax = _new_figure((max(6.0, 0.7 * len(tasks) + 2.5), 5.0))
     width = 0.38
     x = np.arange(len(tasks))
@@ -194,7 +201,7 @@ def plot_paired_bars(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[
     for k, p in enumerate(pair):
         heights, fails = [], []
         for t in tasks:
-            times = [_time(by[t, p][s]) for s in _common_seeds(by, t)]
+            times = [_time(by[t, p][s]) for s in _common_seeds(by, t, baseline)]
             ok = [v for v in times if math.isfinite(v)]
             heights.append(float(np.mean(ok)) if ok else 0.0)
             fails.append((len(times) - len(ok), len(times)))
@@ -215,7 +222,7 @@ def plot_paired_bars(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[
     ax.set_ylim(0.0, (top if top > 0 else 1.0) * 1.25)
     ax.set_xticks(x, tasks, rotation=45, ha="right", fontsize=8)
     ax.set_ylabel("task time (s), mean over paired seeds")
-    ax.set_title("MPC vs greedy task time per task (paired by task and seed)", fontsize=11)
+    ax.set_title(f"MPC vs {baseline} task time per task (paired by task and seed)", fontsize=11)
     ax.legend(loc="upper left", fontsize=9)
     _save(fig, path)
 
@@ -224,20 +231,22 @@ def plot_paired_bars(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[
 REFERENCE_SAVING = 0.15
 
 
-def plot_paired_scatter(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str]) -> None:
-    """Write the MPC's task time as a fraction of greedy's against greedy's task time, one point
-    per task and common seed (log x axis).
+def plot_paired_scatter(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str],
+                        baseline: str = "greedy") -> None:
+    """Write the MPC's task time as a fraction of the baseline's against the baseline's task
+    time, one point per task and common seed (log x axis).
 
     Below 1 the MPC was faster; a dashed line marks a saving of :data:`REFERENCE_SAVING`. A pair
     in which a planner failed is drawn as a red cross on the top edge (the MPC failed) or the
-    bottom edge (only greedy failed; at greedy's axis end when both did) and counted in the
-    legend. Needs rows of both the ``mpc`` and the ``greedy`` planner; other planners are
-    ignored. Readable for hundreds of tasks, where :func:`plot_paired_bars` is not.
+    bottom edge (only the baseline failed; at the baseline's axis end when both did) and counted
+    in the legend. Needs rows of both the ``mpc`` and the ``baseline`` planner (as
+    :func:`plot_paired_bars`); other planners are ignored. Readable for hundreds of tasks, where
+    :func:`plot_paired_bars` is not.
     """
     what = "paired task-time scatter"
-    tasks, by = _pairs(_check_rows(rows, what), what)
-    pts = [(_time(by[t, "greedy"][s]), _time(by[t, "mpc"][s]))
-           for t in tasks for s in _common_seeds(by, t)]
+    tasks, by = _pairs(_check_rows(rows, what), what, baseline)
+    pts = [(_time(by[t, baseline][s]), _time(by[t, "mpc"][s]))
+           for t in tasks for s in _common_seeds(by, t, baseline)]
     ok = np.array([pt for pt in pts if all(math.isfinite(v) and v > 0 for v in pt)]).reshape(-1, 2)
     ratio = ok[:, 1] / ok[:, 0] if ok.size else np.zeros(0)
     greedy_times = [g for g, _ in pts if math.isfinite(g) and g > 0]
@@ -266,9 +275,9 @@ def plot_paired_scatter(rows: Sequence[Mapping[str, Any]], path: str | os.PathLi
     ax.set_xscale("log")
     ax.set_xlim(x_lo, x_hi)
     ax.set_ylim(0.0, y_top)
-    ax.set_xlabel("greedy task time (s)")
-    ax.set_ylabel("MPC task time / greedy task time")
-    ax.set_title("MPC vs greedy, paired by task and seed", fontsize=11)
+    ax.set_xlabel(f"{baseline} task time (s)")
+    ax.set_ylabel(f"MPC task time / {baseline} task time")
+    ax.set_title(f"MPC vs {baseline}, paired by task and seed", fontsize=11)
     ax.legend(loc="lower left", fontsize=8)
     _save(fig, path)
 
@@ -324,20 +333,28 @@ _PAIRED = (plot_paired_bars, plot_paired_scatter)
 
 
 def write_plots(rows: Sequence[Mapping[str, Any]], out: str | os.PathLike[str]) -> list[str]:
-    """Write the task-time CDF, the paired MPC/greedy scatter and, for at most
-    :data:`PAIRED_BARS_MAX_TASKS` tasks, bars (both only when both planners ran), and the
-    compute histogram into the directory ``out``; returns the files written. A picture that
-    cannot be drawn (e.g. nothing succeeded) is left out: the tables still stand."""
+    """Write the task-time CDF, the paired scatter of the MPC against the per-task faster greedy
+    (:data:`~twosr_mpc.analysis.comparison.FASTER_GREEDY`) and, for at most
+    :data:`PAIRED_BARS_MAX_TASKS` tasks, bars (both only when the MPC and a greedy planner
+    ran), and the compute histogram into the directory ``out``; returns the files written. A
+    picture that cannot be drawn (e.g. nothing succeeded) is left out: the tables still
+    stand."""
     planners = {r["planner"] for r in rows}
     n_tasks = len({r["task"] for r in rows})
+    paired = ("mpc" in planners and bool(planners & set(GREEDY_PLANNERS)))
+    paired_rows = [*rows, *faster_greedy_rows(rows)] if paired else []
     written = []
     for fname, plot in PLOTS.items():
-        if plot in _PAIRED and not {"mpc", "greedy"} <= planners:
+        if plot in _PAIRED and not paired:
             continue
         if plot is plot_paired_bars and n_tasks > PAIRED_BARS_MAX_TASKS:
             continue
         try:
-            plot(rows, Path(out) / fname)
+            if plot in _PAIRED:
+                plot_paired = cast(Callable[..., None], plot)
+                plot_paired(paired_rows, Path(out) / fname, baseline=FASTER_GREEDY)
+            else:
+                plot(rows, Path(out) / fname)
         except TwosrError:
             continue
         written.append(fname)

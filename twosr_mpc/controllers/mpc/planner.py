@@ -22,9 +22,11 @@ Each control step (:meth:`MPCPlanner.make_step`):
    per mode and warm-started.
 
 Fall-backs, recorded per step in ``Command.info["planner_status"]``: a schedule that fails or
-does not check -> the previous schedule, shifted to now (``"shifted"``); none -> the greedy
-planner's command (``"greedy"``). The motion NLP has its own (previous plan shifted, then a
-proportional step); a non-finite input is never sent.
+does not check -> the previous schedule, shifted to now (``"shifted"``); none -> the weighted
+greedy planner's command (``"greedy"``;
+:class:`~twosr_mpc.controllers.greedy.WeightedGreedyPlanner`, whose weighted error is the one
+the MPC minimises). The motion NLP has its own (previous plan shifted, then a proportional
+step); a non-finite input is never sent.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ import numpy as np
 
 from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
 from twosr_mpc.config.tasks import Task, error_vector
-from twosr_mpc.controllers.greedy import GreedyPlanner
+from twosr_mpc.controllers.greedy import WeightedGreedyPlanner
 from twosr_mpc.controllers.mpc.drive import DriveOptions, MinTimeDrive
 from twosr_mpc.controllers.mpc.motion import MotionOptions, MotionPlanner
 from twosr_mpc.controllers.mpc.schedule import (
@@ -166,7 +168,7 @@ class MPCPlanner:
             self.drive.prepare()
         for columns, mode in ((RIGID_COLUMNS, RIGID), ((0,), (1, 0)), ((1,), (0, 1))):
             self.motion.prepare(columns, mode)
-        self._greedy = GreedyPlanner(robot, model, dt_s=self.dt_s)
+        self._greedy = WeightedGreedyPlanner(robot, model, dt_s=self.dt_s)
         self._kin = get_kinematics(robot, model)
         self._V = wheel_functions(robot)
         self._task: Task | None = None
