@@ -52,25 +52,27 @@ def untimed(rows: list[dict]) -> list[dict]:
 @pytest.mark.closed_loop
 def test_cli_bench_end_to_end_then_resumes(cli, tmp_path, suite_file, monkeypatch):
     out = tmp_path / "out"  # does not exist yet: created
-    args = ("bench", "--suite", str(suite_file), "--planners", "greedy,mpc", "--out", str(out))
+    args = ("bench", "--suite", str(suite_file), "--out", str(out))  # the default planners
     code, stdout, err = cli(*args)
     assert code == 0, err
     rows = jsonl_rows(out / "runs.jsonl")
-    assert len(rows) == 4
+    assert len(rows) == 6
     assert {(r["task"], r["planner"]) for r in rows} == {
-        (t, p) for t in ("drive-x", "drive-y") for p in ("greedy", "mpc")}
+        (t, p) for t in ("drive-x", "drive-y") for p in ("greedy", "greedy-weighted", "mpc")}
     assert all(r["success"] and r["status"] == "reached" for r in rows)
     assert all(r["task_time_s"] > 0 and r["lower_bound_s"] > 0 for r in rows)
     assert all(r["ratio_to_bound"] >= 1.0 - 1e-9 for r in rows)
     with (out / "runs.csv").open(newline="") as fh:
         table = list(csv.reader(fh))
     assert tuple(table[0]) == COLUMNS
-    assert len(table) == 1 + 4 and all(len(line) == len(COLUMNS) for line in table)
+    assert len(table) == 1 + 6 and all(len(line) == len(COLUMNS) for line in table)
     summary = (out / "summary.md").read_text()
     assert summary.count("\n| greedy |") == 1 and summary.count("\n| mpc |") == 1
     assert "| greedy | exact | 0 | 2 | 100% |" in summary
+    assert "| greedy-weighted | exact | 0 | 2 | 100% |" in summary
+    assert "| all | faster greedy | 2 |" in summary  # the MPC against each baseline
     assert summary in stdout  # the table is printed at the end
-    assert "[4/4] " in err and ": reached " in err  # progress lines on stderr
+    assert "[6/6] " in err and ": reached " in err  # progress lines on stderr
     for png in ("time_cdf.png", "paired_scatter.png", "paired_bars.png", "compute_hist.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -80,8 +82,8 @@ def test_cli_bench_end_to_end_then_resumes(cli, tmp_path, suite_file, monkeypatc
     code, stdout2, err2 = cli(*args)
     assert code == 0, err2
     assert calls == []
-    assert len(jsonl_rows(out / "runs.jsonl")) == 4
-    assert "skipping 4 finished runs" in err2
+    assert len(jsonl_rows(out / "runs.jsonl")) == 6
+    assert "skipping 6 finished runs" in err2
     assert (out / "summary.md").read_text() == summary
 
 

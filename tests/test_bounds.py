@@ -4,8 +4,6 @@ planner and against other heating histories, and its building blocks."""
 from __future__ import annotations
 
 import math
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -36,8 +34,6 @@ KAPPA_CHANGES = [0.5, 2.0, 10.0, 40.0, 75.0, 120.0, 150.0]
 N_RANDOM_SHAPES = 2000
 
 PAPER = default_suites(__import__("twosr_mpc").load_robot())[0]
-#: Worker processes for the greedy runs through the thermal plant (1-9 s each).
-GREEDY_WORKERS = 2
 
 
 def _task(robot, start, target, name="t"):
@@ -82,29 +78,15 @@ def test_within_tolerance_needs_nothing(robot):
     assert bounds.task_time_lower_bound(_task(robot, start, target), robot).total_s <= ZERO_BOUND_S
 
 
-def _greedy_paper(name: str) -> tuple[bool, str, float]:
-    robot = __import__("twosr_mpc").load_robot()
-    res = solve(PAPER.get(name), robot, "greedy")
-    return res.success, res.status, res.task_time_s
-
-
-@pytest.fixture(scope="module")
-def greedy_paper_results() -> dict[str, tuple[bool, str, float]]:
-    """The greedy planner through the thermal plant on the paper's tasks, two at a time."""
-    names = [t.name for t in PAPER.tasks]
-    names.sort(key=lambda n: n != "paper-3")  # the longest first
-    ctx = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=GREEDY_WORKERS, mp_context=ctx) as pool:
-        return dict(zip(names, pool.map(_greedy_paper, names), strict=True))
-
-
+@pytest.mark.parametrize("planner", ["greedy", "greedy-weighted"])
 @pytest.mark.parametrize("name", [t.name for t in PAPER.tasks])
 @pytest.mark.closed_loop
-def test_greedy_never_beats_the_bound(robot, greedy_paper_results, name):
+def test_greedy_never_beats_the_bound(robot, greedy_paper, name, planner):
+    """Both greedy baselines through the thermal plant (the session's cached runs)."""
     b = bounds.task_time_lower_bound(PAPER.get(name), robot)
-    success, status, task_time_s = greedy_paper_results[name]
-    assert success, status
-    assert task_time_s >= b.total_s
+    res = greedy_paper(name, planner)
+    assert res.success, res.status
+    assert res.task_time_s >= b.total_s
     assert b.binding == "thermal"  # every paper task reshapes a segment
 
 

@@ -60,7 +60,7 @@ def test_algorithm_1_reproduces_the_authors_mode_sequences(robot, name):
 
 @pytest.mark.parametrize("still_distance", [1e-15, 1e-9, 1e-6])
 @pytest.mark.closed_loop
-def test_the_sequences_do_not_hang_on_the_floating_point_threshold(robot, still_distance):
+def test_the_sequences_hold_over_nine_decades_of_the_line_12_threshold(robot, still_distance):
     """Line 12's "> 0" needs a threshold in floating point; over nine decades of it the
     sequence of the task with most changes stays the authors'."""
     task = default_suites(robot)[0].get("paper-3")
@@ -249,3 +249,17 @@ def test_unknown_planner(robot):
 def test_make_step_before_reset(robot):
     with pytest.raises(RuntimeError, match="before reset"):
         GreedyPlanner(robot).make_step(Measurement(0.0, np.zeros(5), RIGID_STATE))
+
+
+@pytest.mark.parametrize("planner", ["greedy", "greedy-weighted"])
+@pytest.mark.closed_loop
+def test_cli_solves_with_each_greedy_planner(cli, tmp_path, planner):
+    import json
+
+    out = tmp_path / "r.json"
+    code, stdout, err = cli("solve", "--case", "paper-1", "--planner", planner, "--plant",
+                            "ideal", "--model", "paper", "--json", str(out))
+    assert code == 0, err
+    assert f"[{planner} planner, paper model]" in stdout
+    data = json.loads(out.read_text())
+    assert data["planner"] == planner and data["mode_sequence"] == AUTHORS_SEQUENCES["paper-1"]
