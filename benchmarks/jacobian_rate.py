@@ -24,7 +24,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import statistics
 import sys
@@ -36,6 +35,7 @@ import casadi as ca
 import numpy as np
 
 from twosr_mpc import load_robot
+from twosr_mpc.fileio import write_json
 from twosr_mpc.model import kinematics
 from twosr_mpc.model.modes import MODES
 from twosr_mpc.testing import reference
@@ -181,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     report = measure(args.repeats, args.calls, args.batch)
     print(markdown(report))
     if args.json is not None:
-        args.json.write_text(json.dumps(report, indent=2) + "\n")
+        write_json(args.json, report)
         print(f"\nwrote {args.json}")
     return 0
 

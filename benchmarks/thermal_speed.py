@@ -14,7 +14,6 @@ Usage: ``python benchmarks/thermal_speed.py [--repeats 7] [--sim-s 300] [--json 
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import statistics
 import sys
@@ -25,6 +24,7 @@ import numpy as np
 
 from twosr_mpc import Robot, load_robot
 from twosr_mpc.config.params import CONTROL_PERIOD_S
+from twosr_mpc.fileio import write_json
 from twosr_mpc.model.thermal import FibreThermal
 
 #: The former test's budget: wall time (s) for 300 s of both segments, scaled with --sim-s.
@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     report = measure(args.repeats, args.sim_s)
     print(markdown(report))
     if args.json is not None:
-        args.json.write_text(json.dumps(report, indent=2) + "\n")
+        write_json(args.json, report)
         print(f"\nwrote {args.json}")
     return 0
 

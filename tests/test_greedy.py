@@ -18,7 +18,7 @@ from twosr_mpc.controllers import (
 )
 from twosr_mpc.loop.interfaces import Measurement
 from twosr_mpc.loop.simulator import run
-from twosr_mpc.model.kinematics import MODELS
+from twosr_mpc.model.kinematics import MODELS, get_kinematics
 from twosr_mpc.model.modes import MODES, RIGID, input_columns
 from twosr_mpc.plants.ideal import IdealPlant
 from twosr_mpc.simulate import solve
@@ -117,14 +117,13 @@ def test_already_at_target_takes_no_time(robot):
     assert res.success and res.task_time_s == 0.0 and res.compute_s.size == 0
 
 
-@pytest.mark.parametrize("planner", [GreedyPlanner(__import__("twosr_mpc").load_robot(),
-                                                  options=GreedyOptions(max_iterations=5)),
-                                     WeightedGreedyPlanner(__import__("twosr_mpc").load_robot(),
-                                                  options=WeightedGreedyOptions(max_iterations=5))],
-                         ids=["greedy", "greedy-weighted"])
+@pytest.mark.parametrize(("planner_cls", "options_cls"), [
+    (GreedyPlanner, GreedyOptions), (WeightedGreedyPlanner, WeightedGreedyOptions)],
+    ids=["greedy", "greedy-weighted"])
 @pytest.mark.closed_loop
-def test_iteration_cap_ends_the_task(robot, planner):
+def test_iteration_cap_ends_the_task(robot, planner_cls, options_cls):
     task = Task.from_arrays("far", [0, 0, 0, 0, 0], [0.5, 0, 0, 30, 30], robot)
+    planner = planner_cls(robot, options=options_cls(max_iterations=5))
     res = run(planner, task, IdealPlant(robot, "exact", 0.02))
     assert res.status == "iteration_cap" and not res.success
     assert res.compute_s.size == 6 and len(res.t) == 6
@@ -194,8 +193,6 @@ def test_algorithm_1_chooses_by_the_plain_distance(robot):
 def test_algorithm_1_step_is_the_unweighted_pseudo_inverse(robot, mode):
     """Line 6: v = J^+ lambda e with the mode's unused input columns zero (as the authors'
     hybrid Jacobian has them), checked against numpy's pinv of that 5 x 5 matrix."""
-    from twosr_mpc.model.kinematics import get_kinematics
-
     task = Task.from_arrays("t", [0.0, 0.0, 0.1, 5.0, -4.0], [0.001, 0.0005, 0.12, 5.2, -3.9],
                             robot)
     planner = GreedyPlanner(robot, options=GreedyOptions(gain_per_s=1.0))

@@ -131,10 +131,16 @@ def compare(rows: Iterable[Mapping[str, Any]], baseline: str, group: str = "all"
     Comparison or None
         None when no MPC run of the group has a baseline run beside it.
     """
+    return _compare(pair_runs(rows), baseline, group, prefix)
+
+
+def _compare(pairs: Mapping[Key, Mapping[str, Mapping[str, Any]]], baseline: str, group: str,
+             prefix: str | tuple[str, ...]) -> Comparison | None:
+    """:func:`compare` on rows already paired by :func:`pair_runs`."""
     if baseline not in BASELINES:
         raise ValueError(f"unknown baseline {baseline!r}: choose one of {', '.join(BASELINES)}")
     matched = []
-    for (task, *_), runs in pair_runs(rows).items():
+    for (task, *_), runs in pairs.items():
         if not task.startswith(prefix) or "mpc" not in runs:
             continue
         base = baseline_row(runs, baseline)
@@ -164,14 +170,14 @@ def comparison_table(rows: Iterable[Mapping[str, Any]],
     the baseline's mean time, the MPC's mean saving, whether it was never slower and never
     switched more, and both success rates. Groups default to the shipped suites
     (:data:`twosr_mpc.config.suites.SUITE_GROUPS`) and a last one of all tasks."""
-    rows = list(rows)
+    pairs = pair_runs(rows)
     groups = list(groups) if groups is not None else [*SUITE_GROUPS, ("all", "")]
     lines = ["| tasks | baseline | pairs | baseline mean (s) | MPC saving | never slower "
              "| switches never more | MPC success | baseline success |",
              "|---|---|---|---|---|---|---|---|---|"]
     for name, prefix in groups:
         for baseline in BASELINES:
-            c = compare(rows, baseline, name, prefix)
+            c = _compare(pairs, baseline, name, prefix)
             if c is None:
                 continue
             mean = "—" if c.baseline_mean_s is None else f"{c.baseline_mean_s:.1f}"

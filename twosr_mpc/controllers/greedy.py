@@ -7,7 +7,8 @@ speed limit; the one-step prediction ``q* = q + J v dt`` (lines 7-8); its plain 
 ``|q_t - q*|`` to the target (line 9). The mode with the smallest distance wins (line 10), except
 that the previously chosen mode is kept as long as it still moves the robot (lines 11-13:
 ``|q - q*[i_prev]| > 0``; in floating point, above :attr:`GreedyOptions.still_distance`). The
-first step has no previous mode and chooses freely, as in the authors' code.
+first ``i_prev`` is rigid, the mode the robot starts in (the authors' code chooses freely on its
+first step, where its growing gain is still near zero; docs/design.md §8.2).
 
 The only departures from the paper are the ones that make it well-posed on a robot: a fixed gain
 (the authors' code lets lambda grow with time), the stop on the per-coordinate tolerances with the
@@ -216,11 +217,10 @@ class _Greedy:
         feasible = mode == RIGID or not np.any(np.abs(q_next[3:]) > limit_k)
         return Proposal(v, q_next, bool(feasible))
 
-    def _choose(self, q: np.ndarray, current: Mode) -> Mode | None:
-        """The mode to move in now, or None when stalled."""
-        raise NotImplementedError
-
-    def _proposal(self, q: np.ndarray, mode: Mode) -> Proposal:
+    def _choose(self, q: np.ndarray, current: Mode) -> tuple[Mode, Proposal] | None:
+        """The mode to move in now and its proposal, or None when stalled. ``current`` is the
+        measured mode (the last chosen one while a segment is transitioning); ``self._mode``
+        the last chosen mode (rigid at the start and after the lock)."""
         raise NotImplementedError
 
     def make_step(self, y: Measurement) -> Command:
@@ -245,7 +245,7 @@ class _Greedy:
             raise RuntimeError(f"{type(self).__name__}.make_step called before reset(task)")
         q = np.asarray(y.q, dtype=float)
         if task_error(q, self._task.target_q).within(self._task.tol(self.robot)):
-            self._locked()
+            self._mode, self._pending = RIGID, None
             return Command(RIGID, np.zeros(5), info={"phase": "lock"})
         if self._pending is not None:
             if y.mode != self._pending:
@@ -255,17 +255,15 @@ class _Greedy:
         if self._iterations > self.options.max_iterations:
             return Command(RIGID, np.zeros(5), status="iteration_cap")
         current = y.mode if y.mode is not None else self._mode
-        best = self._choose(q, current)
-        if best is None:
+        choice = self._choose(q, current)
+        if choice is None:
             return Command(RIGID, np.zeros(5), status="stalled")
+        best, proposal = choice
         self._mode = best
         if best != current:
             self._pending = best
             return Command(best, np.zeros(5), info={"phase": "wait"})
-        return Command(best, self._proposal(q, best).v)
-
-    def _locked(self) -> None:
-        self._mode, self._pending = RIGID, None
+        return Command(best, proposal.v)
 
 
 class GreedyPlanner(_Greedy):
@@ -288,19 +286,6 @@ class GreedyPlanner(_Greedy):
     def __init__(self, robot: Robot, model: str = "exact",
                  options: GreedyOptions | None = None, dt_s: float = CONTROL_PERIOD_S) -> None:
         super().__init__(robot, model, options or GreedyOptions(), dt_s)
-        self._prev: Mode | None = None
-        self._step: tuple[bytes, Mode, Proposal] | None = None
-
-    def reset(self, task: Task) -> None:
-        super().reset(task)
-        self._prev = RIGID
-        self._step = None
-
-    def _proposal(self, q: np.ndarray, mode: Mode) -> Proposal:
-        key = q.tobytes()
-        if self._step is not None and self._step[0] == key and self._step[1] == mode:
-            return self._step[2]
-        return self.propose(q, mode)
 
     def distance(self, q: np.ndarray) -> float:
         """The paper's plain Euclidean distance ``|q_t - q|`` (heading difference wrapped)."""
@@ -312,23 +297,17 @@ class GreedyPlanner(_Greedy):
             np.linalg.norm(proposal.q_next - np.asarray(q, dtype=float))
         ) > self.options.still_distance
 
-    def _choose(self, q: np.ndarray, current: Mode) -> Mode | None:
+    def _choose(self, q: np.ndarray, current: Mode) -> tuple[Mode, Proposal] | None:
         proposals = {mode: self.propose(q, mode) for mode in MODES}
         dist = {m: self.distance(p.q_next) if p.feasible else math.inf
                 for m, p in proposals.items()}
         best = min(MODES, key=lambda m: dist[m])         # line 10 (first of equals, as argmin)
-        prev = self._prev
-        if prev is not None and best != prev and self.moves(q, proposals[prev]):
+        prev = self._mode                                # i_prev: rigid at the start, as the robot
+        if best != prev and self.moves(q, proposals[prev]):
             best = prev                                  # lines 11-13
         if not self.moves(q, proposals[best]):
             return None
-        self._prev = best
-        self._step = (q.tobytes(), best, proposals[best])
-        return best
-
-    def _locked(self) -> None:
-        super()._locked()
-        self._prev = RIGID
+        return best, proposals[best]
 
 
 class WeightedGreedyPlanner(_Greedy):
@@ -351,11 +330,6 @@ class WeightedGreedyPlanner(_Greedy):
                  options: WeightedGreedyOptions | None = None,
                  dt_s: float = CONTROL_PERIOD_S) -> None:
         super().__init__(robot, model, options or WeightedGreedyOptions(), dt_s)
-        self._proposals: tuple[bytes, dict[Mode, Proposal]] | None = None
-
-    def reset(self, task: Task) -> None:
-        super().reset(task)
-        self._proposals = None
 
     def candidate(self, q: np.ndarray, mode: Mode) -> tuple[np.ndarray, float]:
         """The step proposed in one mode and its predicted weighted error ``|W (q_t - q*)|``
@@ -369,15 +343,9 @@ class WeightedGreedyPlanner(_Greedy):
         """``|W (q_t - q)|``, W = diag(1 / tolerances)."""
         return float(np.linalg.norm(self._w * self._error(np.asarray(q, dtype=float))))
 
-    def _proposal(self, q: np.ndarray, mode: Mode) -> Proposal:
-        if self._proposals is not None and self._proposals[0] == q.tobytes():
-            return self._proposals[1][mode]
-        return self.propose(q, mode, self._w)
-
-    def _choose(self, q: np.ndarray, current: Mode) -> Mode | None:
+    def _choose(self, q: np.ndarray, current: Mode) -> tuple[Mode, Proposal] | None:
         err_now = self.weighted_error(q)
         proposals = {mode: self.propose(q, mode, self._w) for mode in MODES}
-        self._proposals = (q.tobytes(), proposals)
         err = {m: self.weighted_error(p.q_next) if p.feasible else math.inf
                for m, p in proposals.items()}
         best = min(MODES, key=lambda m: err[m])
@@ -387,4 +355,4 @@ class WeightedGreedyPlanner(_Greedy):
                 best = current
         if not err[best] < err_now:
             return None
-        return best
+        return best, proposals[best]

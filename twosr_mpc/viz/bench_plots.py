@@ -24,7 +24,7 @@ import numbers
 import os
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -323,7 +323,7 @@ def plot_compute_hist(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike
 # --------------------------------------------------------------------------------------------
 
 #: The pictures :func:`write_plots` writes beside a sweep's tables, by file name.
-PLOTS: dict[str, Callable[[Sequence[Mapping[str, Any]], str | os.PathLike[str]], None]] = {
+PLOTS: dict[str, Callable[..., None]] = {
     "time_cdf.png": plot_time_cdf, "paired_scatter.png": plot_paired_scatter,
     "paired_bars.png": plot_paired_bars, "compute_hist.png": plot_compute_hist}
 #: The paired bars are drawn only for sweeps of at most this many tasks (beyond, one bar pair
@@ -351,8 +351,7 @@ def write_plots(rows: Sequence[Mapping[str, Any]], out: str | os.PathLike[str]) 
             continue
         try:
             if plot in _PAIRED:
-                plot_paired = cast(Callable[..., None], plot)
-                plot_paired(paired_rows, Path(out) / fname, baseline=FASTER_GREEDY)
+                plot(paired_rows, Path(out) / fname, baseline=FASTER_GREEDY)
             else:
                 plot(rows, Path(out) / fname)
         except TwosrError:
