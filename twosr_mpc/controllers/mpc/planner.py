@@ -208,6 +208,7 @@ class MPCPlanner:
         self._t_attempt = 0.0
         self._last_key: tuple | None = None
         self._delay_cache: dict[tuple, tuple] = {}
+        self._hybrid_memo: dict[int, tuple[float, float, bool]] = {}
         self.motion.reset()
         self.drive.reset()
         self._motion_plan: tuple | None = None
@@ -400,10 +401,16 @@ class MPCPlanner:
         lim = curvature_limit((1, 1), self.robot.geometry)
         if np.any(np.abs(mid[3:]) > lim) or np.any(np.abs(target[3:]) > lim):
             return None
-        if any(self_collision(q + s * (mid - q), self.robot) is not None
-               for s in np.linspace(0.0, 1.0, _COLLISION_SAMPLES)):
-            return None
-        return mid
+        # the check depends on the shape alone: a curvature between one already checked and
+        # the same mid lies on a free path (the bend moves only kappa_a, kappa_b is held)
+        memo = self._hybrid_memo.get(a)
+        if memo is not None and memo[1] == mid[3 + b] and (
+                min(memo[0], mid[3 + a]) <= q[3 + a] <= max(memo[0], mid[3 + a])):
+            return mid if memo[2] else None
+        free = not any(self_collision(q + s * (mid - q), self.robot) is not None
+                       for s in np.linspace(0.0, 1.0, _COLLISION_SAMPLES))
+        self._hybrid_memo[a] = (float(q[3 + a]), float(mid[3 + b]), free)
+        return mid if free else None
 
     def _hybrid_times(self, q: np.ndarray) -> tuple[tuple[float, float] | None, ...]:
         """Per segment a: (single bend, Case-3 bend) seconds of a hybrid plan that bends a
