@@ -70,7 +70,7 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -232,6 +232,121 @@ _H, _TS, _ZO, _ZI, _I, _TC, _TR, _E, _MEAS, _V, _IREF = range(11)
 _NX = 11
 
 
+class SegmentLike(Protocol):
+    """What the substep constants read of a segment's constants (:class:`SegmentConstants`,
+    or the nodal model's ``NodalConstants`` of the whole segment)."""
+
+    @property
+    def metal_heat_capacity_j_k(self) -> float: ...
+    @property
+    def liquid_enthalpy_j(self) -> float: ...
+    @property
+    def coil_heat_capacity_j_k(self) -> float: ...
+    @property
+    def rod_heat_capacity_j_k(self) -> float: ...
+    @property
+    def coil_rod_conductance_w_k(self) -> float: ...
+    @property
+    def lead_resistance_ohm(self) -> float: ...
+
+
+def check_setpoints(robot: Robot, setpoints_c: Any) -> np.ndarray:
+    """The two set-points as floats (°C), or :class:`~twosr_mpc.errors.InputError` for a shape
+    other than (2,), a non-finite value or one outside the thermistor range."""
+    sp = _as_floats(setpoints_c, "setpoints_c")
+    if sp.shape != (2,):
+        raise InputError(f"setpoints_c must have shape (2,), got {sp.shape}")
+    th = robot.thermal
+    a, b = sp.tolist()
+    lo, hi = th.thermistor_min_c, th.thermistor_max_c
+    if not (lo <= a <= hi and lo <= b <= hi):
+        if not (math.isfinite(a) and math.isfinite(b)):
+            raise InputError(f"setpoints_c must be finite, got {[a, b]}")
+        raise InputError(f"setpoints_c must be within the thermistor range [{lo:g}, {hi:g}] C, "
+                         f"got {[a, b]}")
+    return sp
+
+
+def substep_count(robot: Robot, dt_s: Any) -> int:
+    """Equal substeps, each no longer than ``max_substep_s``, that a step of ``dt_s`` is split
+    into; :class:`~twosr_mpc.errors.InputError` unless ``dt_s`` is a finite number > 0."""
+    if isinstance(dt_s, bool) or not isinstance(dt_s, (int, float, np.number)) or not (
+            0.0 < float(dt_s) < math.inf):
+        raise InputError(f"dt_s must be finite and > 0, got {dt_s!r}")
+    return max(1, math.ceil(float(dt_s) / robot.thermal.max_substep_s - 1e-9))
+
+
+def node_coefficients(robot: Robot, k: SegmentLike, h: float) -> tuple[float, ...]:
+    """Constants of one substep of length ``h`` shared by the lumped and the nodal segment:
+    melt fraction and metal temperature from the enthalpy, the thermistor's lag and range, the
+    coil's resistance, and the implicit coil and rod nodes (:func:`heater_substep` has the
+    heater loop's own, :func:`heater_coefficients`)."""
+    th = robot.thermal
+    c_c, c_r = k.coil_heat_capacity_j_k, k.rod_heat_capacity_j_k
+    g_cr = k.coil_rod_conductance_w_k
+    g_cm = th.coil_metal_conductance_w_k
+    h_liq, c_m = k.liquid_enthalpy_j, k.metal_heat_capacity_j_k
+    # coil and rod implicit together: T_r' = r_tr T_r + r_tc T_c' substituted into the coil
+    inv_r = 1.0 / (c_r / h + g_cr)
+    r_tr, r_tc = c_r / h * inv_r, g_cr * inv_r
+    inv_c = 1.0 / (c_c / h + g_cm + g_cr * (1.0 - r_tc))
+    return (
+        1.0 / h_liq,                                            # f = H / H_liq
+        th.solidus_c, 1.0 / c_m, th.melting_point_c - th.solidus_c - h_liq / c_m,  # T_m
+        1.0 - math.exp(-h / th.thermistor_time_constant_s),     # thermistor lag
+        th.thermistor_min_c, th.thermistor_max_c,
+        th.coil_resistance_ohm * (1.0 - th.coil_tempco_per_k * th.resistance_ref_c),
+        th.coil_resistance_ohm * th.coil_tempco_per_k,         # R_c(T_c) = r_c0 + r_c1 T_c
+        h,
+        c_c / h * inv_c, inv_c, g_cm * inv_c, g_cr * r_tr * inv_c,  # coil, implicit
+        r_tr, r_tc,                                             # rod, implicit
+    )
+
+
+def heater_coefficients(robot: Robot, k: SegmentLike, h: float) -> tuple[float, ...]:
+    """Constants of one substep of length ``h`` of the cascaded PI heater loop
+    (:func:`heater_substep`)."""
+    th = robot.thermal
+    a_d = h / th.driver_time_constant_s
+    a_t = 1.0 - math.exp(-h / th.outer_tracking_time_s)
+    return (
+        th.thermistor_min_c, th.thermistor_max_c, th.outer_kp_a_per_k, th.max_current_a,
+        1.0 - a_t, h * th.outer_ki_a_per_k_s - a_t * th.outer_kp_a_per_k, a_t,  # z_o
+        k.lead_resistance_ohm, a_d, th.inner_kp_v_per_a + h * th.inner_ki_v_per_a_s,
+        1.0 + a_d, 1.0 / (1.0 + a_d), th.supply_voltage_v, th.inner_kp_v_per_a,
+    )
+
+
+def heater_substep(c: tuple[float, ...], sp: float, meas: float, zo: float, zi: float,
+                   i: float, r_c: float, heater_ok: bool
+                   ) -> tuple[float, float, float, float, float]:
+    """One substep of a segment's cascaded PI heater loop, in scalars: the outer loop (reading
+    to current set-point, with back-calculation) and the inner one (backward Euler through the
+    driver's lag and the coil of resistance ``r_c``, with the voltage limit and its integrator
+    reset). ``c`` is :func:`heater_coefficients`'s. Returns ``(zo, zi, i, v, iref)``: the new
+    integrator states, coil current, voltage and current set-point; a reading outside the
+    thermistor range turns the heater off, an open heater (``heater_ok`` false) passes no
+    current."""
+    (lo, hi, kp_o, i_max, zo_keep, zo_e, a_t, r_lead, a_d, kk, one_ad, inv_one_ad, v_max,
+     kp_i) = c
+    e = sp - meas
+    u = zo + kp_o * e
+    iref = 0.0 if u < 0.0 else i_max if u > i_max else u
+    if not lo < meas < hi:  # reading out of range: heater off
+        iref = 0.0
+    zo = zo * zo_keep + zo_e * e + a_t * iref
+    if zo < 0.0:
+        zo = 0.0
+    g = a_d / (r_c + r_lead) if heater_ok else 0.0
+    i_new = (i + g * (zi + kk * iref)) / (one_ad + g * kk)
+    v = zi + kk * (iref - i_new)
+    if v < 0.0 or v > v_max:
+        v = 0.0 if v < 0.0 else v_max
+        i_new = (i + g * v) * inv_one_ad
+    zi = v - kp_i * (iref - i_new)  # the integrator, reset to the limit when saturated
+    return zo, zi, i_new, v, iref
+
+
 class FibreThermal:
     """Both segments' thermal state, heater circuit and cascaded PI controller.
 
@@ -306,6 +421,7 @@ class FibreThermal:
         self._last_dt: Any = None
         self._nsub = 1
         self._coef: tuple[float, ...] = ()
+        self._ctl: tuple[float, ...] = ()
         self._t = 0.0
 
     @classmethod
@@ -492,35 +608,12 @@ class FibreThermal:
         return new
 
     def _coefficients(self, h: float) -> tuple[float, ...]:
-        """Constants of one substep of length ``h`` (see :meth:`_advance`)."""
+        """Constants of one substep of length ``h`` (see :meth:`_advance`): the shared ones
+        (:func:`node_coefficients`) and the metal's explicit enthalpy update."""
         th = self._robot.thermal
-        k = self._k
-        c_c, c_r = k.coil_heat_capacity_j_k, k.rod_heat_capacity_j_k
-        g_cr = k.coil_rod_conductance_w_k
         g_cm, g_ma = th.coil_metal_conductance_w_k, th.metal_ambient_conductance_w_k
-        h_liq, c_m = k.liquid_enthalpy_j, k.metal_heat_capacity_j_k
-        a_d = h / th.driver_time_constant_s
-        kk = th.inner_kp_v_per_a + h * th.inner_ki_v_per_a_s
-        # coil and rod implicit together: T_r' = r_tr T_r + r_tc T_c' substituted into the coil
-        inv_r = 1.0 / (c_r / h + g_cr)
-        r_tr, r_tc = c_r / h * inv_r, g_cr * inv_r
-        inv_c = 1.0 / (c_c / h + g_cm + g_cr * (1.0 - r_tc))
-        a_t = 1.0 - math.exp(-h / th.outer_tracking_time_s)
-        return (
-            1.0 / h_liq,                                            # f = H / H_liq
-            th.solidus_c, 1.0 / c_m, th.melting_point_c - th.solidus_c - h_liq / c_m,  # T_m
-            1.0 - math.exp(-h / th.thermistor_time_constant_s),     # thermistor lag
-            th.thermistor_min_c, th.thermistor_max_c,
-            th.outer_kp_a_per_k, th.max_current_a,
-            1.0 - a_t, h * th.outer_ki_a_per_k_s - a_t * th.outer_kp_a_per_k, a_t,  # z_o
-            th.coil_resistance_ohm * (1.0 - th.coil_tempco_per_k * th.resistance_ref_c),
-            th.coil_resistance_ohm * th.coil_tempco_per_k,         # R_c(T_c) = r_c0 + r_c1 T_c
-            k.lead_resistance_ohm, a_d, kk, 1.0 + a_d, 1.0 / (1.0 + a_d),
-            th.supply_voltage_v, th.inner_kp_v_per_a, h,
-            c_c / h * inv_c, inv_c, g_cm * inv_c, g_cr * r_tr * inv_c,  # coil, implicit
-            r_tr, r_tc,                                             # rod, implicit
-            h * g_cm, h * (g_cm + g_ma), h * g_ma * th.ambient_c,   # metal enthalpy, explicit
-        )
+        return node_coefficients(self._robot, self._k, h) + (
+            h * g_cm, h * (g_cm + g_ma), h * g_ma * th.ambient_c)
 
     def step(self, setpoints_c: Any, dt_s: float) -> None:
         """Advance both segments by ``dt_s`` with the given temperature set-points.
@@ -540,24 +633,14 @@ class FibreThermal:
             For set-points that are not of shape (2,), non-finite or outside the thermistor
             range, or a ``dt_s`` that is not a finite positive number.
         """
-        sp = _as_floats(setpoints_c, "setpoints_c")
-        if sp.shape != (2,):
-            raise InputError(f"setpoints_c must have shape (2,), got {sp.shape}")
-        th = self._robot.thermal
+        sp = check_setpoints(self._robot, setpoints_c)
         a, b = sp.tolist()
-        lo, hi = th.thermistor_min_c, th.thermistor_max_c
-        if not (lo <= a <= hi and lo <= b <= hi):
-            if not (math.isfinite(a) and math.isfinite(b)):
-                raise InputError(f"setpoints_c must be finite, got {[a, b]}")
-            raise InputError(f"setpoints_c must be within the thermistor range [{lo:g}, {hi:g}] C, "
-                             f"got {[a, b]}")
         key = (dt_s.__class__, dt_s)
         if key != self._last_dt:
-            if isinstance(dt_s, bool) or not isinstance(dt_s, (int, float, np.number)) or not (
-                    0.0 < float(dt_s) < math.inf):
-                raise InputError(f"dt_s must be finite and > 0, got {dt_s!r}")
-            n = max(1, math.ceil(float(dt_s) / th.max_substep_s - 1e-9))
-            self._coef = self._coefficients(float(dt_s) / n)
+            n = substep_count(self._robot, dt_s)
+            h = float(dt_s) / n
+            self._coef = self._coefficients(h)
+            self._ctl = heater_coefficients(self._robot, self._k, h)
             self._nsub = n
             self._last_dt = key
         self._setpoint = sp
@@ -567,9 +650,9 @@ class FibreThermal:
 
     def _advance(self, row: list[float], sp: float, j: int) -> list[float]:
         """One segment over ``self._nsub`` substeps: the model's equations, in scalars."""
-        (inv_hl, t_sol, inv_cm, t_off, a_s, lo, hi, kp_o, i_max, zo_keep, zo_e, a_t, r_c0, r_c1,
-         r_lead, a_d, kk, one_ad, inv_one_ad, v_max, kp_i, h, c_tc, c_p, c_tm, c_tr, r_tr, r_tc,
-         hgcm, hgcmma, hgmata) = self._coef
+        (inv_hl, t_sol, inv_cm, t_off, a_s, lo, hi, r_c0, r_c1, h, c_tc, c_p, c_tm, c_tr, r_tr,
+         r_tc, hgcm, hgcmma, hgmata) = self._coef
+        ctl = self._ctl
         hm, ts, zo, zi, i, tc, tr, en, meas, v, iref = row
         stuck, open_, heater_ok = self._stuck[j], self._open[j], self._heater_ok[j]
         for _ in range(self._nsub):
@@ -584,25 +667,8 @@ class FibreThermal:
                 meas = self._frozen[j]
             if open_:
                 meas = lo
-            # outer loop: measured temperature -> current set-point, back-calculation
-            e = sp - meas
-            u = zo + kp_o * e
-            iref = 0.0 if u < 0.0 else i_max if u > i_max else u
-            if not lo < meas < hi:  # reading out of range: heater off
-                iref = 0.0
-            zo = zo * zo_keep + zo_e * e + a_t * iref
-            if zo < 0.0:
-                zo = 0.0
-            # inner loop, backward Euler with the voltage limit: current set-point -> voltage
             r_c = r_c0 + r_c1 * tc
-            g = a_d / (r_c + r_lead) if heater_ok else 0.0
-            i_new = (i + g * (zi + kk * iref)) / (one_ad + g * kk)
-            v = zi + kk * (iref - i_new)
-            if v < 0.0 or v > v_max:
-                v = 0.0 if v < 0.0 else v_max
-                i_new = (i + g * v) * inv_one_ad
-            zi = v - kp_i * (iref - i_new)  # the integrator, reset to the limit when saturated
-            i = i_new
+            zo, zi, i, v, iref = heater_substep(ctl, sp, meas, zo, zi, i, r_c, heater_ok)
             en += h * v * i
             # thermal nodes: coil and rod implicit, metal enthalpy explicit (energy is conserved:
             # the metal gains exactly what the coil gives it)

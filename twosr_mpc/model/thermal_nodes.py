@@ -59,10 +59,14 @@ from twosr_mpc.errors import InputError
 from twosr_mpc.model.thermal import (
     FAULTS,
     MELT_EPS,
-    _as_floats,
     _check_segment,
     _per_segment,
+    check_setpoints,
+    heater_coefficients,
+    heater_substep,
+    node_coefficients,
     segment_constants,
+    substep_count,
     thermistor_voltage_v,
 )
 
@@ -197,6 +201,7 @@ class NodalFibreThermal:
         self._last_dt: Any = None
         self._nsub = 1
         self._coef: tuple[float, ...] = ()
+        self._ctl: tuple[float, ...] = ()
         self._loss: tuple[list[float], list[float]] = ([], [])
         self._t = 0.0
 
@@ -424,38 +429,14 @@ class NodalFibreThermal:
         """Constants of one substep of length ``h`` (see :meth:`_advance`).
 
         Every capacity and conductance of a section is the lump's over n, so the coil and rod
-        coefficients are the lumped model's; with the enthalpies scaled by n, so are the metal's,
-        and the axial term is ``n h G_ax`` (the losses are in :meth:`_losses`).
+        coefficients are the lumped model's (:func:`~twosr_mpc.model.thermal.node_coefficients`);
+        with the enthalpies scaled by n, so are the metal's, and the axial term is ``n h G_ax``
+        (the losses are in :meth:`_losses`).
         """
-        th = self._robot.thermal
-        k = self._k
         n = self._n
-        c_c, c_r = k.coil_heat_capacity_j_k, k.rod_heat_capacity_j_k
-        g_cr = k.coil_rod_conductance_w_k
-        g_cm = th.coil_metal_conductance_w_k
-        h_liq, c_m = k.liquid_enthalpy_j, k.metal_heat_capacity_j_k
-        g_ax = k.axial_conductance_w_k
-        a_d = h / th.driver_time_constant_s
-        kk = th.inner_kp_v_per_a + h * th.inner_ki_v_per_a_s
-        inv_r = 1.0 / (c_r / h + g_cr)
-        r_tr, r_tc = c_r / h * inv_r, g_cr * inv_r
-        inv_c = 1.0 / (c_c / h + g_cm + g_cr * (1.0 - r_tc))
-        a_t = 1.0 - math.exp(-h / th.outer_tracking_time_s)
-        return (
-            1.0 / h_liq,
-            th.solidus_c, 1.0 / c_m, th.melting_point_c - th.solidus_c - h_liq / c_m,
-            1.0 - math.exp(-h / th.thermistor_time_constant_s),
-            th.thermistor_min_c, th.thermistor_max_c,
-            th.outer_kp_a_per_k, th.max_current_a,
-            1.0 - a_t, h * th.outer_ki_a_per_k_s - a_t * th.outer_kp_a_per_k, a_t,
-            th.coil_resistance_ohm * (1.0 - th.coil_tempco_per_k * th.resistance_ref_c),
-            th.coil_resistance_ohm * th.coil_tempco_per_k,
-            k.lead_resistance_ohm, a_d, kk, 1.0 + a_d, 1.0 / (1.0 + a_d),
-            th.supply_voltage_v, th.inner_kp_v_per_a, h,
-            c_c / h * inv_c, inv_c, g_cm * inv_c, g_cr * r_tr * inv_c,
-            r_tr, r_tc,
-            h * g_cm, n * h * g_ax, 1.0 / n,
-        )
+        return node_coefficients(self._robot, self._k, h) + (
+            h * self._robot.thermal.coil_metal_conductance_w_k,
+            n * h * self._k.axial_conductance_w_k, 1.0 / n)
 
     def _losses(self, h: float) -> tuple[list[float], list[float]]:
         """Per section, the enthalpy update's ``h (G_cm + G_loss)`` and ``h G_loss T_a`` (scaled
@@ -487,25 +468,15 @@ class NodalFibreThermal:
             For set-points that are not of shape (2,), non-finite or outside the thermistor
             range, or a ``dt_s`` that is not a finite positive number.
         """
-        sp = _as_floats(setpoints_c, "setpoints_c")
-        if sp.shape != (2,):
-            raise InputError(f"setpoints_c must have shape (2,), got {sp.shape}")
-        th = self._robot.thermal
+        sp = check_setpoints(self._robot, setpoints_c)
         a, b = sp.tolist()
-        lo, hi = th.thermistor_min_c, th.thermistor_max_c
-        if not (lo <= a <= hi and lo <= b <= hi):
-            if not (math.isfinite(a) and math.isfinite(b)):
-                raise InputError(f"setpoints_c must be finite, got {[a, b]}")
-            raise InputError(f"setpoints_c must be within the thermistor range [{lo:g}, {hi:g}] C, "
-                             f"got {[a, b]}")
         key = (dt_s.__class__, dt_s)
         if key != self._last_dt:
-            if isinstance(dt_s, bool) or not isinstance(dt_s, (int, float, np.number)) or not (
-                    0.0 < float(dt_s) < math.inf):
-                raise InputError(f"dt_s must be finite and > 0, got {dt_s!r}")
-            n = max(1, math.ceil(float(dt_s) / th.max_substep_s - 1e-9))
-            self._coef = self._coefficients(float(dt_s) / n)
-            self._loss = self._losses(float(dt_s) / n)
+            n = substep_count(self._robot, dt_s)
+            h = float(dt_s) / n
+            self._coef = self._coefficients(h)
+            self._ctl = heater_coefficients(self._robot, self._k, h)
+            self._loss = self._losses(h)
             self._nsub = n
             self._last_dt = key
         self._setpoint = sp
@@ -516,9 +487,9 @@ class NodalFibreThermal:
     def _advance(self, sp: float, j: int) -> None:
         """One segment over ``self._nsub`` substeps, in place: the model's equations, in scalars
         (the lumped model's kernel with a loop over the sections)."""
-        (inv_hl, t_sol, inv_cm, t_off, a_s, lo, hi, kp_o, i_max, zo_keep, zo_e, a_t, r_c0, r_c1,
-         r_lead, a_d, kk, one_ad, inv_one_ad, v_max, kp_i, h, c_tc, c_p, c_tm, c_tr, r_tr, r_tc,
-         hgcm, hax, inv_n) = self._coef
+        (inv_hl, t_sol, inv_cm, t_off, a_s, lo, hi, r_c0, r_c1, h, c_tc, c_p, c_tm, c_tr, r_tr,
+         r_tc, hgcm, hax, inv_n) = self._coef
+        ctl = self._ctl
         ts, zo, zi, i, en, meas, v, iref = self._s[j]
         es, tcs, trs = self._e[j], self._tc[j], self._tr[j]
         stuck, open_, heater_ok = self._stuck[j], self._open[j], self._heater_ok[j]
@@ -536,25 +507,10 @@ class NodalFibreThermal:
                 meas = frozen
             if open_:
                 meas = lo
-            # outer loop
-            e_sp = sp - meas
-            u = zo + kp_o * e_sp
-            iref = 0.0 if u < 0.0 else i_max if u > i_max else u
-            if not lo < meas < hi:
-                iref = 0.0
-            zo = zo * zo_keep + zo_e * e_sp + a_t * iref
-            if zo < 0.0:
-                zo = 0.0
-            # inner loop: the series coil's resistance is set by the sections' mean temperature
-            r_c = r_c0 + r_c1 * (sum(tcs) * inv_n)
-            g = a_d / (r_c + r_lead) if heater_ok else 0.0
-            i_new = (i + g * (zi + kk * iref)) / (one_ad + g * kk)
-            v = zi + kk * (iref - i_new)
-            if v < 0.0 or v > v_max:
-                v = 0.0 if v < 0.0 else v_max
-                i_new = (i + g * v) * inv_one_ad
-            zi = v - kp_i * (iref - i_new)
-            i = i_new
+            # the heater loop: the series coil's resistance is set by the sections' mean
+            # temperature
+            zo, zi, i, v, iref = heater_substep(ctl, sp, meas, zo, zi, i,
+                                                r_c0 + r_c1 * (sum(tcs) * inv_n), heater_ok)
             en += h * v * i
             # thermal nodes of every section: coil and rod implicit, enthalpy explicit (loss to
             # the room, and at the ends into the links, in hl / ha) with the axial flows qi from
