@@ -18,7 +18,7 @@ COST_ATOL_S = 1e-4
 N_RANDOM = 150
 N_RANDOM_TWO_CYCLES = 12
 
-NOMINAL = dict(pre=(40.0, 40.0), melt=(100.0, 100.0), hold=(5.0, 5.0), solidify=(88.0, 88.0),
+NOMINAL = dict(pre=(40.0, 40.0), melt=(100.0, 100.0), solidify=(88.0, 88.0),
                rigid_in=(0.0, 0.0), heater_now=(0, 0))
 
 
@@ -203,3 +203,21 @@ def test_a_required_bend_order_is_kept(solver):
     assert s.cost >= free.cost - COST_ATOL_S
     with pytest.raises(InputError, match="first must be 0, 1 or None"):
         ScheduleProblem(**NOMINAL, bend_s=(2.0, 2.0), drive_s=0.0, first=2)
+
+
+def test_a_binary_at_the_integrality_tolerance_is_polished_not_refused(solver):
+    """HiGHS may return a binary 1.4e-7 from 1 (within its integrality tolerance); times the
+    horizon's big-M of 3000 s, the rounded answer missed a row by 4e-4 s and the check refused
+    a schedule that exists. The solver re-solves the times with the binaries fixed."""
+    p = ScheduleProblem(
+        pre=(41.519994804190056, 14.864950708369657), melt=(100.84377554254549, 86.5642896634637),
+        solidify=(80.35837249457677, 63.481271423727975), rigid_in=(0.0, 30.0),
+        heater_now=(0, 0), bend_s=(1.5, 3.0), drive_s=0.0, power_w=5.0,
+        energy_weight_s_per_j=0.01, switch_cost_s=2.0, horizon_s=3000.0,
+        hybrid=((0.8196654172815541, 2.714186126528353),
+                (0.8121844454849523, 1.7463054587658466)),
+        cool_latched=(True, False))
+    milp, ref = solver.solve(p), enumerate_modes(p)
+    assert ref is not None and milp is not None
+    assert milp.cost == pytest.approx(ref.cost, abs=COST_ATOL_S)
+    assert milp.hybrid == ref.hybrid == 1

@@ -89,8 +89,7 @@ def enumerate_modes(problem: ScheduleProblem, max_cycles: int = 1) -> Schedule |
 def random_problem(rng: np.random.Generator) -> ScheduleProblem:
     """A random problem of every kind (delays, heaters on or off, work, weights), for tests and
     benchmarks of the mode layer."""
-    pre, melt, hold, solidify = (rng.uniform(lo, hi, 2) for lo, hi in
-                                 ((0, 50), (50, 110), (0, 8), (60, 100)))
+    pre, melt, solidify = (rng.uniform(lo, hi, 2) for lo, hi in ((0, 50), (50, 110), (60, 100)))
     rigid_in, heater = rng.choice([0.0, 30.0], 2), rng.integers(0, 2, 2)
     bend = rng.choice([0.0, 1.5, 3.0], 2)
     joint = float(rng.choice([1.0, 4.0])) if bend.all() and rng.random() < 0.5 else None
@@ -105,7 +104,7 @@ def random_problem(rng: np.random.Generator) -> ScheduleProblem:
     return ScheduleProblem(
         heat_latched=(bool(latch[0] and heater[0]), bool(latch[1] and heater[1])),
         cool_latched=(bool(latch[0] and not heater[0]), bool(latch[1] and not heater[1])),
-        pre=pair(pre), melt=pair(melt), hold=pair(hold), solidify=pair(solidify),
+        pre=pair(pre), melt=pair(melt), solidify=pair(solidify),
         rigid_in=pair(rigid_in), heater_now=(int(heater[0]), int(heater[1])), bend_s=pair(bend),
         drive_s=float(rng.choice([0.0, 2.0, 45.0])),
         energy_weight_s_per_j=float(rng.choice([0.0, 0.01, 0.1])),

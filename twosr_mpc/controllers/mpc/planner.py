@@ -271,8 +271,8 @@ class MPCPlanner:
         return max(math.hypot(e[0], e[1]) / speed, abs(e[2]) * reach / speed) + (
             self.options.settle_s)
 
-    def _delays(self, j: int, bend_s: float) -> tuple[float, float, float, float, float]:
-        """(pre, melt, hold, solidify, rigid_in) of segment j from the estimated state, by the
+    def _delays(self, j: int, bend_s: float) -> tuple[float, float, float, float]:
+        """(pre, melt, solidify, rigid_in) of segment j from the estimated state, by the
         estimator's predictor."""
         x = self._x
         if x is None or x.predictor is None or x.temperature_c is None or (
@@ -305,7 +305,7 @@ class MPCPlanner:
             pre = max(0.0, pre - self.options.anchor_margin_s)
         if state != "soft":  # the estimator calls it soft only after its dwell
             melt += wait
-        out = (pre, melt, hold, solidify, rigid_in)
+        out = (pre, melt, solidify, rigid_in)
         self._delay_cache[key] = out
         return out
 
@@ -314,20 +314,20 @@ class MPCPlanner:
         b0, b1 = (self._bend_time_s(q, j) if needs_bend[j] else 0.0 for j in (0, 1))
         bend_s = (b0, b1)
         delays = [self._delays(j, bend_s[j]) for j in (0, 1)]
-        pick = [(delays[0][i], delays[1][i]) for i in range(5)]
+        pick = [(delays[0][i], delays[1][i]) for i in range(4)]
         finite = all(math.isfinite(v) for row in pick for v in row) and all(
             math.isfinite(b) for b in bend_s)
         if not finite:
             raise InputError("a thermal delay or a motion time is unbounded")
         opt = self.options
         drive_s = self._drive_time_s(q) if needs_drive else 0.0
-        horizon = 4.0 * (sum(pick[1]) + sum(pick[3]) + sum(pick[4]) + sum(bend_s) + drive_s) + 60
+        horizon = 4.0 * (sum(pick[1]) + sum(pick[2]) + sum(pick[3]) + sum(bend_s) + drive_s) + 60
         again = self._cold_delays() if opt.max_cycles > 1 else None
         first = self._safe_first(q) if all(needs_bend) else None
         joint_s = self._joint_time_s(q) if all(needs_bend) else None
         hybrid = self._hybrid_times(q) if all(needs_bend) else (None, None)
         return ScheduleProblem(
-            pre=pick[0], melt=pick[1], hold=pick[2], solidify=pick[3], rigid_in=pick[4],
+            pre=pick[0], melt=pick[1], solidify=pick[2], rigid_in=pick[3],
             heater_now=self._heater, bend_s=bend_s, drive_s=drive_s,
             power_w=opt.heater_power_w, energy_weight_s_per_j=opt.energy_weight_s_per_j,
             switch_cost_s=opt.switch_cost_s, horizon_s=horizon * opt.max_cycles,

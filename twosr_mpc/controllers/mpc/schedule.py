@@ -17,8 +17,8 @@ put the driving before or after each cycle.
 
 The thermal model's current state gives the delays (a warm segment re-melts sooner): heating
 from now, a segment stays solid for ``pre[j]`` (so the robot may drive rigidly while it heats)
-and is fully molten after ``melt[j]``; after its heater goes off it stays molten ``hold[j]`` and
-is solid again after ``solidify[j]``; a segment that is not solid now is solid at the earliest
+and is fully molten after ``melt[j]``; after its heater goes off it is solid again after
+``solidify[j]``; a segment that is not solid now is solid at the earliest
 after ``rigid_in[j]``. A later cycle starts from a solid segment and uses ``pre_again`` and
 ``melt_again`` (by default the first cycle's, which the MPC sets from the room temperature: a
 segment that has just solidified is warmer, so these are upper bounds). The rules:
@@ -124,7 +124,7 @@ class ScheduleProblem:
 
     Attributes
     ----------
-    pre, melt, hold, solidify, rigid_in : tuple of float
+    pre, melt, solidify, rigid_in : tuple of float
         Thermal delays from the current state (see the module docstring).
     heater_now : tuple of int
         Heater requests in force (1: on).
@@ -160,7 +160,6 @@ class ScheduleProblem:
 
     pre: tuple[float, float]
     melt: tuple[float, float]
-    hold: tuple[float, float]
     solidify: tuple[float, float]
     rigid_in: tuple[float, float]
     heater_now: tuple[int, int]
@@ -184,8 +183,7 @@ class ScheduleProblem:
                 raise InputError("schedule heat_latched needs the heater on")
             if self.cool_latched[j] and self.heater_now[j]:
                 raise InputError("schedule cool_latched needs the heater off")
-        for name in ("pre", "melt", "hold", "solidify", "rigid_in", "bend_s", "pre_again",
-                     "melt_again"):
+        for name in ("pre", "melt", "solidify", "rigid_in", "bend_s", "pre_again", "melt_again"):
             vals = getattr(self, name)
             if vals is None and name.endswith("_again"):
                 continue
@@ -538,7 +536,7 @@ class ScheduleSolver:
     def __init__(self, time_limit_s: float = 1.0, max_cycles: int = 1) -> None:
         self.max_cycles = check_cycles(max_cycles)
         lay = _layout(max_cycles)
-        probe = ScheduleProblem((1, 1), (1, 1), (1, 1), (1, 1), (1, 1), (0, 0), (1, 1), 1.0,
+        probe = ScheduleProblem((1, 1), (1, 1), (1, 1), (1, 1), (0, 0), (1, 1), 1.0,
                                 joint_s=2.0, hybrid=((3.0, 4.0), (5.0, 6.0)))
         amat = _problem_data(probe, max_cycles).amat
         # every coefficient that any problem can have is structurally present in the probe
@@ -559,6 +557,27 @@ class ScheduleSolver:
         lay = _layout(self.max_cycles)
         return len(lay.continuous), len(lay.binary)
 
+    def _polish(self, raw: np.ndarray, d: _Data) -> np.ndarray | None:
+        """Re-solve with every binary fixed at HiGHS's (rounded) choice: a binary within
+        HiGHS's integrality tolerance, times a big-M of the horizon, can leave the rounded
+        answer short of the rows by more than the feasibility tolerance; the times of the same
+        mode sequence then come from an LP (the binaries fixed by their bounds). ``None`` when
+        that fails or does not check either."""
+        lay = _layout(self.max_cycles)
+        ib = [lay.ix[n] for n in lay.binary]
+        if not np.all(np.isfinite(raw)):
+            return None
+        lbx, ubx = d.lbx.copy(), d.ubx.copy()
+        lbx[ib] = ubx[ib] = np.round(raw[ib])
+        try:
+            res = self._solver(g=d.cost, a=ca.DM(self._pattern, d.amat.data), lba=d.lo,
+                               uba=d.hi, lbx=lbx, ubx=ubx)
+        except RuntimeError:
+            return None
+        if not self._solver.stats().get("success", False):
+            return None
+        return _checked(np.asarray(res["x"]).ravel(), self.max_cycles, d)
+
     def solve(self, problem: ScheduleProblem) -> Schedule | None:
         """The optimal schedule, or ``None`` when HiGHS fails or its answer does not check."""
         t0 = time.perf_counter()
@@ -573,7 +592,10 @@ class ScheduleSolver:
             return None
         if not self._solver.stats().get("success", False):
             return None
-        x = _checked(np.asarray(res["x"]).ravel(), self.max_cycles, d)
+        raw = np.asarray(res["x"]).ravel()
+        x = _checked(raw, self.max_cycles, d)
+        if x is None:
+            x = self._polish(raw, d)
         if x is None:
             return None
         return _to_schedule(x, problem, self.max_cycles, float(d.cost @ x + d.offset),
