@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 from twosr_mpc import load_robot
-from twosr_mpc.fileio import write_json
+from twosr_mpc.fileio import publish
 from twosr_mpc.model import kinematics
 from twosr_mpc.model.modes import MODES
 from twosr_mpc.testing import reference
@@ -179,10 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.repeats < 1 or args.calls < 1 or args.batch < 1:
         parser.error("--repeats, --calls and --batch must be >= 1")
     report = measure(args.repeats, args.calls, args.batch)
-    print(markdown(report))
-    if args.json is not None:
-        write_json(args.json, report)
-        print(f"\nwrote {args.json}")
+    publish(markdown(report), report, args.json)
     return 0
 
 

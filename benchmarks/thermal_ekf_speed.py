@@ -28,7 +28,7 @@ import numpy as np
 from twosr_mpc import Robot, load_robot
 from twosr_mpc.config.params import CONTROL_PERIOD_S
 from twosr_mpc.estimators.thermal import ThermalEKF
-from twosr_mpc.fileio import write_json
+from twosr_mpc.fileio import publish
 from twosr_mpc.model.sensors import adc_counts
 from twosr_mpc.model.thermal import FibreThermal
 
@@ -127,10 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.repeats < 1 or args.steps < 1:
         parser.error("--repeats and --steps must be >= 1")
     report = measure(args.repeats, args.steps)
-    print(markdown(report))
-    if args.json is not None:
-        write_json(args.json, report)
-        print(f"\nwrote {args.json}")
+    publish(markdown(report), report, args.json)
     return 0
 
 

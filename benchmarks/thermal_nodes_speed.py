@@ -27,7 +27,7 @@ import numpy as np
 
 from twosr_mpc import Robot, load_robot
 from twosr_mpc.config.params import CONTROL_PERIOD_S
-from twosr_mpc.fileio import write_json
+from twosr_mpc.fileio import publish
 from twosr_mpc.model.thermal import FibreThermal
 from twosr_mpc.model.thermal_nodes import NodalFibreThermal
 
@@ -106,10 +106,7 @@ def main(argv: list[str] | None = None) -> int:
                                                   and args.sections < 1):
         parser.error("--repeats and --sections must be >= 1 and --sim-s > 0")
     report = measure(args.repeats, args.sim_s, args.sections)
-    print(markdown(report))
-    if args.json is not None:
-        write_json(args.json, report)
-        print(f"\nwrote {args.json}")
+    publish(markdown(report), report, args.json)
     return 0
 
 

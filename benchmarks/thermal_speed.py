@@ -24,7 +24,7 @@ import numpy as np
 
 from twosr_mpc import Robot, load_robot
 from twosr_mpc.config.params import CONTROL_PERIOD_S
-from twosr_mpc.fileio import write_json
+from twosr_mpc.fileio import publish
 from twosr_mpc.model.thermal import FibreThermal
 
 #: The former test's budget: wall time (s) for 300 s of both segments, scaled with --sim-s.
@@ -98,10 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.repeats < 1 or not args.sim_s > 0:
         parser.error("--repeats must be >= 1 and --sim-s > 0")
     report = measure(args.repeats, args.sim_s)
-    print(markdown(report))
-    if args.json is not None:
-        write_json(args.json, report)
-        print(f"\nwrote {args.json}")
+    publish(markdown(report), report, args.json)
     return 0
 
 

@@ -16,7 +16,7 @@ from typing import IO, Any
 
 import numpy as np
 
-__all__ = ["jsonable", "write_atomic", "write_json"]
+__all__ = ["jsonable", "publish", "write_atomic", "write_json"]
 
 
 def jsonable(obj: Any) -> Any:
@@ -74,3 +74,12 @@ def write_json(path: str | os.PathLike[str], data: Any) -> None:
     """Write ``data`` as strict JSON, atomically."""
     clean = jsonable(data)
     write_atomic(path, lambda fh: json.dump(clean, fh, indent=1, allow_nan=False))
+
+
+def publish(text: str, data: Any, path: str | os.PathLike[str] | None) -> None:
+    """Print a benchmark's Markdown ``text`` and, when ``path`` is given, write its ``data`` as
+    JSON there (:func:`write_json`) and say so."""
+    print(text)
+    if path is not None:
+        write_json(path, data)
+        print(f"\nwrote {path}")
