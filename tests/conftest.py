@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import functools
+import json
 
 import pytest
 
@@ -14,21 +14,44 @@ def robot() -> twosr_mpc.Robot:
     return twosr_mpc.load_robot()
 
 
-@functools.cache
-def greedy_paper_result(name: str, planner: str = "greedy"):
-    """A greedy planner's closed-loop run of a paper task through the thermal plant (Algorithm 1
-    by default, or ``"greedy-weighted"``), computed once per session (several test modules
-    compare against it)."""
+@pytest.fixture(scope="session")
+def paper_run(tmp_path_factory, worker_id):
+    """``paper_run(name, planner="greedy")``: a planner's closed-loop run of a paper task through
+    the thermal plant on the robot file, computed once per test session and shared by every
+    test module that compares against it. Under pytest-xdist the workers share it too: the
+    first to ask runs it (under a lock per run) and writes its JSON next to the session's
+    temporary directory; every worker reads it back (:meth:`RunResult.from_dict`)."""
+    from filelock import FileLock
+
     from twosr_mpc.config.suites import find_case
+    from twosr_mpc.fileio import write_json
+    from twosr_mpc.loop.result import RunResult
     from twosr_mpc.simulate import solve
 
-    robot = twosr_mpc.load_robot()
-    return solve(find_case(name, robot), robot, planner)
+    base = tmp_path_factory.getbasetemp()
+    shared = base if worker_id == "master" else base.parent
+    memo: dict[tuple[str, str], RunResult] = {}
+
+    def get(name: str, planner: str = "greedy") -> RunResult:
+        key = (name, planner)
+        if key not in memo:
+            path = shared / f"paper-run-{name}-{planner}.json"
+            with FileLock(str(path) + ".lock"):
+                if not path.is_file():
+                    robot = twosr_mpc.load_robot()
+                    write_json(path, solve(find_case(name, robot), robot, planner).to_dict())
+                # every worker, the one that ran it too, sees the same result: its JSON's
+                memo[key] = RunResult.from_dict(json.loads(path.read_text("utf-8")))
+        return memo[key]
+
+    return get
 
 
 @pytest.fixture(scope="session")
-def greedy_paper():
-    return greedy_paper_result
+def greedy_paper(paper_run):
+    """A greedy planner's shared run of a paper task (:func:`paper_run`): Algorithm 1 by
+    default, or ``"greedy-weighted"``."""
+    return paper_run
 
 
 @pytest.fixture

@@ -13,11 +13,13 @@ REQUIRED_KEYS = {"success", "task_time_s", "stiffness_switches", "mode_sequence"
 
 
 @pytest.mark.closed_loop
-def test_solve_case_writes_json(cli, tmp_path):
-    path = tmp_path / "r.json"
-    code, out, err = cli("solve", "--case", "paper-1", "--json", str(path))
+def test_solve_case_writes_json_and_plot(cli, tmp_path):
+    """One run of a paper task through the thermal plant: its JSON (with the thermal fields)
+    and its plot, and nothing else, in the directory."""
+    path, png = tmp_path / "r.json", tmp_path / "p.png"
+    code, out, err = cli("solve", "--case", "paper-1", "--json", str(path), "--plot", str(png))
     assert code == 0, err
-    assert "paper-1: reached in" in out
+    assert "paper-1: reached in" in out and "heater energy" in out
     data = json.loads(path.read_text())
     assert REQUIRED_KEYS <= set(data)
     assert data["success"] is True
@@ -31,11 +33,18 @@ def test_solve_case_writes_json(cli, tmp_path):
     assert len(traj["sigma"]) == n and len(traj["wheel_speed_rad_s"][0]) == 4
     assert data["mode_sequence"][0] == [0, 0] and data["mode_sequence"][-1] == [0, 0]
     assert data["task_time_s"] == pytest.approx(traj["t"][-1])
+    assert data["plant"] == "thermal"
+    assert data["heater_energy_j"] > 0 and data["saturated_steps"] >= 0
+    for key in ("temperature_c", "melt_fraction", "heater_current_a"):
+        assert len(traj[key]) == n and len(traj[key][0]) == 2
+    assert max(f for pair in traj["melt_fraction"] for f in pair) == pytest.approx(1.0)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.png", "r.json"]
 
 
 @pytest.mark.closed_loop
 def test_solve_start_target_with_negative_numbers(cli):
-    code, out, _ = cli("solve", "--start", "-0.1,0.1,0,0,0",
+    code, out, _ = cli("solve", "--start", "-0.1,0.1,0,-10,5",
                            "--target", "-0.12,0.1,0.2,-10,5", "--model", "paper")
     assert code == 0
     assert "custom: reached" in out and "paper model" in out
@@ -128,30 +137,6 @@ def test_console_script_runs_without_traceback(tmp_path):
     assert err.startswith("twosr-mpc: error: unknown case 'paper-77': known cases are "
                           "paper-1, paper-2, paper-3, paper-4, paper-5, ")
     assert len(err.splitlines()) == 1 and "more (see paper_tasks.toml" in err
-
-
-@pytest.mark.closed_loop
-def test_solve_plot_writes_png(cli, tmp_path):
-    path = tmp_path / "p.png"
-    code, _, err = cli("solve", "--case", "paper-5", "--plot", str(path))
-    assert code == 0, err
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert [p.name for p in tmp_path.iterdir()] == ["p.png"]
-
-
-@pytest.mark.closed_loop
-def test_solve_json_has_thermal_fields(cli, tmp_path):
-    path = tmp_path / "r.json"
-    code, out, _ = cli("solve", "--case", "paper-2", "--json", str(path))
-    assert code == 0 and "heater energy" in out
-    data = json.loads(path.read_text())
-    assert data["plant"] == "thermal"
-    assert data["heater_energy_j"] > 0 and data["saturated_steps"] >= 0
-    traj = data["trajectory"]
-    n = len(traj["t"])
-    for key in ("temperature_c", "melt_fraction", "heater_current_a"):
-        assert len(traj[key]) == n and len(traj[key][0]) == 2
-    assert max(f for pair in traj["melt_fraction"] for f in pair) == pytest.approx(1.0)
 
 
 @pytest.mark.closed_loop

@@ -1,7 +1,8 @@
 """The example scripts in examples/: each one's main() writes its pictures and its runs succeed.
 
 The examples are loaded from their files (they are scripts, not a package) and run with
-reduced settings where that keeps their point: fewer animation frames, two slip seeds.
+reduced settings where that keeps their point: fewer animation frames, two slip seeds, a
+shorter task.
 """
 
 from __future__ import annotations
@@ -78,7 +79,10 @@ def test_example_uses_the_public_api_and_does_nothing_on_import(name, tmp_path, 
 
 @pytest.mark.closed_loop
 def test_pose_shape_formation(tmp_path):
-    paths, runs = load("pose_shape_formation").main(out_dir=tmp_path, max_frames=TEST_FRAMES)
+    # the paper's task 1 rather than the example's default task 3: the same pictures and
+    # comparison, from a run a quarter as long
+    paths, runs = load("pose_shape_formation").main(out_dir=tmp_path, case="paper-1",
+                                                    max_frames=TEST_FRAMES)
     check_written(paths, tmp_path)
     assert set(runs) == {"mpc", "greedy"}
     assert all(run.success for run in runs.values())

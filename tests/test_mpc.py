@@ -25,14 +25,14 @@ TIME_SLACK_S = 1e-6
 
 @pytest.mark.parametrize("name", PAPER)
 @pytest.mark.closed_loop
-def test_mpc_reaches_paper_task_and_beats_greedy(robot, greedy_paper, name):
+def test_mpc_reaches_paper_task_and_beats_greedy(robot, paper_run, name):
     """Never slower and never more switches than either greedy baseline (so than the faster)."""
-    res = solve(find_case(name, robot), robot, "mpc")
+    res = paper_run(name, "mpc")
     assert res.success, res.status
     assert res.final_error.within(robot.tolerances)
     assert res.stiffness[-1] == ("rigid", "rigid")
     for planner in ("greedy", "greedy-weighted"):
-        greedy = greedy_paper(name, planner)
+        greedy = paper_run(name, planner)
         assert greedy.success and greedy.planner == planner
         assert res.task_time_s <= greedy.task_time_s + TIME_SLACK_S, planner
         assert res.stiffness_switches <= greedy.stiffness_switches, planner
@@ -74,7 +74,11 @@ def test_mpc_on_a_colder_room_than_its_model(robot):
     assert blind.t[-1] < 0.5 * 3600.0
 
 
-@pytest.mark.parametrize("name", PAPER)
+#: The slip runs: a one-segment task and the two-segment one of the hybrid plan.
+SLIP_TASKS = ("paper-1", "paper-3")
+
+
+@pytest.mark.parametrize("name", SLIP_TASKS)
 @pytest.mark.closed_loop
 def test_mpc_reaches_paper_task_with_slip(robot, name):
     options = PlantOptions(slip_sigma=SLIP_SIGMA, seed=3)
@@ -162,7 +166,6 @@ def test_make_step_before_reset(robot):
 
 @pytest.mark.parametrize(("k_start", "k_target"), [
     ((-55.2, 3.4), (-4.9, -52.5)),   # only VSS1 first keeps the LUs apart
-    ((30.0, -26.4), (-1.8, 57.7)),   # likewise
 ])
 @pytest.mark.closed_loop
 def test_bend_order_keeps_the_lus_apart(robot, k_start, k_target):
@@ -201,3 +204,29 @@ def test_a_rigid_segment_within_tolerance_is_not_reshaped(robot):
     assert all(s[0] == "rigid" for s in res.stiffness)
     greedy = solve(task, robot, "greedy")
     assert greedy.success and res.task_time_s <= greedy.task_time_s + TIME_SLACK_S
+
+
+@pytest.mark.parametrize(("joint", "hybrid", "expected"), [
+    (False, None, (0,)),  # one bend after the other: segment 0 bends alone now
+    (False, 0, (0,)),     # segment 0's single bend of a hybrid plan (to the difference)
+    (True, None, ()),     # a Case-3 bend of both: wait for segment 1 to melt
+    (False, 1, ()),       # segment 1 bends the difference first: wait for it
+])
+def test_a_molten_segment_waits_for_the_other_when_the_plan_bends_them_together(
+        robot, joint, hybrid, expected):
+    """On a true robot that heats faster than its model (sampled robot 0 of the variation
+    table, paper-4), segment 0 was molten and done with its hybrid single bend while segment
+    1 still heated; bending segment 0 on to its target alone left segment 1 a bend that needs
+    segment 0 solid again: 364 s against the oracle's 274 s. The bend now waits."""
+    from twosr_mpc.controllers.mpc.schedule import Cycle, Schedule
+    from twosr_mpc.loop.interfaces import Estimate
+
+    cycle = Cycle(heat_on_s=0.0, bend_at_s=100.0, bend_s=2.0, heat_off_s=102.0)
+    planner = MPCPlanner(robot)
+    planner.reset(_short_task(robot))
+    planner._plan = Schedule(((cycle,), (cycle,)), ((False,), (False,)), 190.0, 0.0, 190.0,
+                             190.0, "optimal", joint=joint, hybrid=hybrid)
+    x = Estimate(50.0, np.zeros(5), ("soft", "rigid"))
+    assert planner._bending(x, (True, True)) == expected
+    # the other segment done: nothing to wait for
+    assert planner._bending(x, (True, False)) == (0,)

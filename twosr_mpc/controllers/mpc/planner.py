@@ -490,7 +490,9 @@ class MPCPlanner:
 
     def _bending(self, x: Estimate, needs_bend: tuple[bool, bool]) -> tuple[int, ...]:
         """The segments a bend now works on: one molten beside a solid one (its own LU bends it),
-        or both molten in a joint or hybrid plan (Case 3); ``()`` when nothing may bend."""
+        or both molten in a joint or hybrid plan (Case 3); ``()`` when nothing may bend, or when
+        the plan bends the molten one together with the other, not yet molten (a joint plan, or
+        a hybrid one whose single bend is the other's or done): it waits for the other."""
         s0, s1 = x.stiffness
         plan = self._plan
         if s0 == "soft" and s1 == "soft":
@@ -498,6 +500,11 @@ class MPCPlanner:
             return (0, 1) if together and any(needs_bend) else ()
         for j in (0, 1):
             if x.stiffness[j] == "soft" and x.stiffness[1 - j] == "rigid" and needs_bend[j]:
+                if plan is not None and needs_bend[1 - j] and (plan.joint
+                                                               or plan.hybrid == 1 - j):
+                    # j's bend is Case 3 with the other (or follows the other's single bend):
+                    # bent alone now it would leave the other a bend that needs j solid again
+                    return ()
                 return (j,)
         return ()
 
