@@ -187,6 +187,8 @@ class MPCPlanner:
         self._V = wheel_functions(robot)
         self._task: Task | None = None
         self._cold: tuple[tuple[float, float], tuple[float, float]] | None = None
+        self._hybrid_memo: dict[int, tuple[float, float, bool]] = {}
+        self._free_paths: dict[tuple[float, float, float, float], bool] = {}
 
     # -- state ---------------------------------------------------------------------------------
 
@@ -208,7 +210,8 @@ class MPCPlanner:
         self._t_attempt = 0.0
         self._last_key: tuple | None = None
         self._delay_cache: dict[tuple, tuple] = {}
-        self._hybrid_memo: dict[int, tuple[float, float, bool]] = {}
+        self._hybrid_memo = {}
+        self._free_paths = {}
         self.motion.reset()
         self.drive.reset()
         self._motion_plan: tuple | None = None
@@ -369,8 +372,7 @@ class MPCPlanner:
         """Seconds of a Case-3 bend (both LUs at the nominal speed) from ``start`` to ``goal``
         (whose curvatures differ by the same amount), or ``None`` when it would run the body
         into itself or cannot move."""
-        if any(self_collision(start + s * (goal - start), self.robot) is not None
-               for s in np.linspace(0.0, 1.0, _COLLISION_SAMPLES)):
+        if not self._path_free(start, goal):
             return None
         rates = []
         for kappa in (start[3:], goal[3:]):
@@ -388,6 +390,19 @@ class MPCPlanner:
         bend does (:meth:`_joint_target`)."""
         goal = self._joint_target(q)
         return None if goal is None else self._case3_time_s(q, goal)
+
+    def _path_free(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether the straight path from shape a to shape b (curvatures) keeps the body clear
+        of itself (:func:`~twosr_mpc.model.collision.self_collision` at
+        ``_COLLISION_SAMPLES`` points); remembered for the task, as it depends on the two
+        shapes alone (a re-plan while the robot waits asks the same)."""
+        key = (float(a[3]), float(a[4]), float(b[3]), float(b[4]))
+        free = self._free_paths.get(key)
+        if free is None:
+            free = not any(self_collision(a + s * (b - a), self.robot) is not None
+                           for s in np.linspace(0.0, 1.0, _COLLISION_SAMPLES))
+            self._free_paths[key] = free
+        return free
 
     def _hybrid_goal(self, q: np.ndarray, a: int) -> np.ndarray | None:
         """Where segment a's single bend of a hybrid plan ends: kappa_a such that the
@@ -407,8 +422,7 @@ class MPCPlanner:
         if memo is not None and memo[1] == mid[3 + b] and (
                 min(memo[0], mid[3 + a]) <= q[3 + a] <= max(memo[0], mid[3 + a])):
             return mid if memo[2] else None
-        free = not any(self_collision(q + s * (mid - q), self.robot) is not None
-                       for s in np.linspace(0.0, 1.0, _COLLISION_SAMPLES))
+        free = self._path_free(q, mid)
         self._hybrid_memo[a] = (float(q[3 + a]), float(mid[3 + b]), free)
         return mid if free else None
 
@@ -441,9 +455,7 @@ class MPCPlanner:
             mid[3 + j] = target[3 + j]
             end = mid.copy()
             end[4 - j] = target[4 - j]
-            free.append(not any(self_collision(a + s * (b - a), self.robot) is not None
-                                for a, b in ((q, mid), (mid, end))
-                                for s in np.linspace(0.0, 1.0, _COLLISION_SAMPLES)))
+            free.append(self._path_free(q, mid) and self._path_free(mid, end))
         return free.index(True) if free.count(True) == 1 else None
 
     def _cold_delays(self) -> tuple[tuple[float, float], tuple[float, float]]:
