@@ -52,6 +52,8 @@ def _commanded_peak(robot: Robot, x: Estimate, v: np.ndarray) -> float:
         return 0.0
     allowed = np.zeros(5)
     allowed[columns] = np.asarray(v, dtype=float)[columns]
+    if not allowed.any():
+        return 0.0
     omega = np.asarray(wheel_functions(robot)(x.q, mode)) @ allowed
     return float(np.max(np.abs(omega))) if np.all(np.isfinite(omega)) else 0.0
 
@@ -91,7 +93,8 @@ def run(controller: Controller, task: Task, plant: Plant,
     if estimator is None:
         estimator = default_estimator(controller.robot, y)
     x = estimator.reset(task, y)
-    ts, qs, stiff = [y.t_s], [y.q], [plant.stiffness]
+    truth = plant.stiffness  # the plant's, for the success check and the record only
+    ts, qs, stiff = [y.t_s], [y.q], [truth]
     tele = {k: [v] for k, v in plant.telemetry().items()}
     vs: list[np.ndarray] = []
     omegas: list[np.ndarray] = []
@@ -104,7 +107,7 @@ def run(controller: Controller, task: Task, plant: Plant,
         if y.fault is not None:
             status = y.fault
             break
-        if plant.stiffness == ("rigid", "rigid") and task_error(y.q, target).within(tol):
+        if truth == ("rigid", "rigid") and task_error(y.q, target).within(tol):
             status = "reached"
             break
         if step == max_steps:
@@ -131,7 +134,8 @@ def run(controller: Controller, task: Task, plant: Plant,
         omegas.append(plant.last_omega)
         ts.append(y.t_s)
         qs.append(y.q)
-        stiff.append(plant.stiffness)
+        truth = plant.stiffness
+        stiff.append(truth)
         for k, v in plant.telemetry().items():
             tele[k].append(v)
         if stalled:

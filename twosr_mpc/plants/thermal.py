@@ -245,13 +245,14 @@ class ThermalPlant:
         shape (2,))."""
         th = self.thermal
         if isinstance(th, NodalFibreThermal):
-            low, high = th.min_melt_fraction, th.max_melt_fraction
+            sections = th.section_melt_fraction
+            mean, low, high = sections.mean(axis=1), sections.min(axis=1), sections.max(axis=1)
         else:
-            low = high = th.melt_fraction
+            mean = low = high = th.melt_fraction
         return {
             "temperature_c": np.array(th.temperature_c, dtype=float),
             "measured_c": np.array(th.measured_c, dtype=float),
-            "melt_fraction": np.array(th.melt_fraction, dtype=float),
+            "melt_fraction": np.array(mean, dtype=float),
             "melt_min": np.array(low, dtype=float),
             "melt_max": np.array(high, dtype=float),
             "heater_current_a": np.array(th.heater_current_a, dtype=float),
