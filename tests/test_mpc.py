@@ -74,8 +74,9 @@ def test_mpc_on_a_colder_room_than_its_model(robot):
     assert blind.t[-1] < 0.5 * 3600.0
 
 
-#: The slip runs: a one-segment task and the two-segment one of the hybrid plan.
-SLIP_TASKS = ("paper-1", "paper-3")
+#: The slip runs: the two-segment task of the hybrid plan (the example test mpc_under_slip runs
+#: the one-segment paper-1 under slip, on two seeds).
+SLIP_TASKS = ("paper-3",)
 
 
 @pytest.mark.parametrize("name", SLIP_TASKS)
