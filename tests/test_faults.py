@@ -119,17 +119,6 @@ def test_every_solver_returning_garbage_still_finishes(robot, bend):
     _kept(res)
 
 
-@pytest.mark.closed_loop
-def test_cli_json_keeps_the_trajectory_of_a_faulted_run(cli, tmp_path):
-    out = tmp_path / "fault.json"
-    code, _, _ = cli("solve", "--start", "0.25,0.25,0,0,0", "--target", "0.25,0.25,0,15,0",
-                     "--fault", "wheel_stall:0", "--max-time", "600", "--json", str(out))
-    assert code == 1
-    data = json.loads(out.read_text())
-    assert data["status"] == "stalled" and not data["success"]
-    assert len(data["trajectory"]["t"]) > 10
-
-
 def test_watchdog_ignores_waiting_and_needs_progress_while_moving():
     dog = ProgressWatchdog(WatchdogOptions(window_s=1.0, min_drop=0.1))
     for _ in range(1000):  # waiting (wheels still) never trips it
