@@ -29,6 +29,7 @@ from twosr_mpc.analysis.bench import BenchRun, run_bench, stderr_progress
 from twosr_mpc.analysis.comparison import FASTER_GREEDY, baseline_row, pair_runs
 from twosr_mpc.config.params import load_robot
 from twosr_mpc.config.suites import default_suites
+from twosr_mpc.config.variation import sample_robot, variation_values
 
 #: The MPC's heater-switch bound per segment per task.
 HEATER_SWITCHES_PER_SEGMENT = 2
@@ -77,7 +78,8 @@ def report(rows: list[dict]) -> str:
         f"| MPC runs (true robots × tasks) | {len(mpc)} |",
         f"| MPC success | {len(reached)}/{len(mpc)} |",
         f"| MPC runs ending with max_time | {len(max_time)} |",
-        f"| MPC runs over {2 * HEATER_SWITCHES_PER_SEGMENT} heater switches | {len(over)} |",
+        f"| MPC runs over {2 * HEATER_SWITCHES_PER_SEGMENT} heater switches (both segments) "
+        f"| {len(over)} |",
         f"| MPC / oracle, median | {statistics.median(ratios):.3f} |" if ratios else
         "| MPC / oracle, median | — |",
         f"| MPC / oracle, largest | {max(ratios):.3f} |" if ratios else
@@ -86,12 +88,46 @@ def report(rows: list[dict]) -> str:
         f"({100.0 * no_slower / paired if paired else 0.0:.1f} %) |",
         f"| steps moved while a segment was part-molten (all runs) | {moved} |",
     ]
+    lines += ["", per_robot(rows)]
     failed = [r for r in rows if not r["success"]]
     if failed:
         lines += ["", "Runs that did not reach: " + ", ".join(
             f"{r['task']} {r['planner']}{' oracle' if r['oracle'] else ''} robot "
             f"{r['variation']} ({r['status']})" for r in failed)]
     return "\n".join(lines) + "\n"
+
+
+def per_robot(rows: list[dict]) -> str:
+    """Per true robot: how it differs from the robot file, and the MPC against its oracle and
+    against the faster greedy, as Markdown."""
+    robot = load_robot()
+    out = ["| robot | room (C) | coil R | latent heat | room loss | alloy mass | wheel radius "
+           "| MPC / oracle, median (max) | MPC / faster greedy, median (max) | tasks |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for v in sorted({r["variation"] for r in rows if r["variation"] is not None}):
+        mine = [r for r in rows if r["variation"] == v]
+        oracle = {r["task"]: r for r in mine if r["planner"] == "mpc" and r["oracle"]}
+        pairs = pair_runs(r for r in mine if not r["oracle"])
+        vs_oracle, vs_greedy = [], []
+        for by_planner in pairs.values():
+            m, g = by_planner.get("mpc"), baseline_row(by_planner, FASTER_GREEDY)
+            if m is None or not m["success"]:
+                continue
+            o = oracle.get(m["task"])
+            if o is not None and o["success"]:
+                vs_oracle.append(m["task_time_s"] / o["task_time_s"])
+            if g is not None and g["success"]:
+                vs_greedy.append(m["task_time_s"] / g["task_time_s"])
+        if not vs_oracle:
+            continue
+        x = variation_values(sample_robot(robot, v), robot)
+        out.append(
+            f"| {v} | {x['ambient_c']:.1f} | {x['coil_resistance_ratio']:.3f} "
+            f"| {x['latent_heat_ratio']:.3f} | {x['room_loss_ratio']:.3f} "
+            f"| {x['alloy_mass_ratio']:.3f} | {x['wheel_radius_ratio']:.3f} "
+            f"| {statistics.median(vs_oracle):.3f} ({max(vs_oracle):.3f}) "
+            f"| {statistics.median(vs_greedy):.3f} ({max(vs_greedy):.3f}) | {len(vs_oracle)} |")
+    return "\n".join(out)
 
 
 def main() -> None:
