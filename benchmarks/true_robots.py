@@ -57,8 +57,12 @@ def report(rows: list[dict]) -> str:
               if r["planner"] == "mpc" and r["oracle"]}
     reached = [r for r in mpc if r["success"]]
     max_time = [r for r in mpc if r["status"] == "max_time"]
-    over = [r for r in mpc if r.get("heater_switches") is not None
-            and r["heater_switches"] > 2 * HEATER_SWITCHES_PER_SEGMENT]
+    # per heater where the row has it (the sum of both, against twice the bound, in rows of
+    # earlier sweeps)
+    over = [r for r in mpc if (r["heater_switches_max"] > HEATER_SWITCHES_PER_SEGMENT
+                               if r.get("heater_switches_max") is not None else
+                               r.get("heater_switches") is not None
+                               and r["heater_switches"] > 2 * HEATER_SWITCHES_PER_SEGMENT)]
     ratios = []
     for r in reached:
         o = oracle.get((r["task"], r["variation"]))
@@ -78,8 +82,7 @@ def report(rows: list[dict]) -> str:
         f"| MPC runs (true robots × tasks) | {len(mpc)} |",
         f"| MPC success | {len(reached)}/{len(mpc)} |",
         f"| MPC runs ending with max_time | {len(max_time)} |",
-        f"| MPC runs over {2 * HEATER_SWITCHES_PER_SEGMENT} heater switches (both segments) "
-        f"| {len(over)} |",
+        f"| MPC runs over {HEATER_SWITCHES_PER_SEGMENT} switches of one heater | {len(over)} |",
         f"| MPC / oracle, median | {statistics.median(ratios):.3f} |" if ratios else
         "| MPC / oracle, median | — |",
         f"| MPC / oracle, largest | {max(ratios):.3f} |" if ratios else

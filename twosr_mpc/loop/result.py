@@ -36,7 +36,8 @@ SEGMENT_STATES = ("rigid", "soft", "transitioning")
 #: The keys of :meth:`RunResult.summary`, in order.
 SUMMARY_KEYS = (
     "task", "planner", "model", "plant", "success", "status", "task_time_s", "switches",
-    "heater_energy_j", "heater_switches", "part_molten_moves", "final_position_m",
+    "heater_energy_j", "heater_switches", "heater_switches_max", "part_molten_moves",
+    "final_position_m",
     "final_orientation_rad", "final_curvature_per_m",
     "compute_p50_s", "compute_p95_s", "compute_max_s", "wall_s", "planner_status",
 )
@@ -254,7 +255,9 @@ class RunResult:
     def summary(self) -> dict[str, Any]:
         """The run's figures as one flat row, keys :data:`SUMMARY_KEYS`: ``task_time_s`` is None
         when the task was not reached, a non-finite final error None, ``wall_s`` None when not
-        measured; ``switches`` is :attr:`stiffness_switches` and ``compute_*`` the per-step
+        measured; ``switches`` is :attr:`stiffness_switches`, ``heater_switches`` the two
+        heaters' switches together and ``heater_switches_max`` the most of one heater's;
+        ``compute_*`` the per-step
         p50, p95 and max of :attr:`compute`."""
         e = self.final_error
         c = self.compute
@@ -264,6 +267,7 @@ class RunResult:
             "task_time_s": float(self.task_time_s) if self.success else None,
             "switches": self.stiffness_switches, "heater_energy_j": float(self.heater_energy_j),
             "heater_switches": int(sum(self.heater_switches)),
+            "heater_switches_max": int(max(self.heater_switches)),
             "part_molten_moves": self.part_molten_moves,
             "final_position_m": _finite_or_none(e.position_m),
             "final_orientation_rad": _finite_or_none(e.orientation_rad),
