@@ -52,11 +52,9 @@ def test_soft_only_after_the_dwell_and_a_bend_that_moves_nothing_lengthens_it(ro
     sim.step(np.array([robot.thermal.soft_setpoint_c] * 2), DT_S)
     x = est.make_step(bend, _measure(robot, sim, t + DT_S, q))
     assert x.stiffness[0] == "transitioning" and est.failed_bends == [1, 0]
-    assert est.dwell_s == pytest.approx((3.5, 2.0))  # the next melt waits longer
-    assert x.soft_wait_s[0] == pytest.approx(1.5)
-    # this one is tried again a step later, not after a whole dwell from the failed bend
+    assert est.dwell_s == pytest.approx((3.5, 2.0))
     t2 = _heat_until_soft(robot, est, sim, q, hold, t + DT_S)
-    assert t2 - (t + DT_S) == pytest.approx(1.5, abs=DT_S)
+    assert t2 - (t + DT_S) == pytest.approx(3.5, abs=DT_S)
 
 
 def test_after_enough_failed_bends_the_segment_stays_soft(robot):

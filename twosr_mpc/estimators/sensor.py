@@ -17,8 +17,8 @@ Each segment's stiffness, with its margins:
   seconds later (5.3 s on the prototype's nodal calibration), which a lumped model cannot see.
   The dwell starts at :attr:`SensorOptions.soft_dwell_s`, the robot's figure, and is learnt: a
   bend that was asked for and did not move the measured curvatures (the camera sees nothing
-  bend) shows that a segment is not yet molten, so that segment counts as transitioning for
-  :attr:`SensorOptions.dwell_step_s` more and its dwell grows by as much, up to
+  bend) shows that a segment is not yet molten, so that segment counts as transitioning again
+  and its dwell grows by :attr:`SensorOptions.dwell_step_s`, up to
   :attr:`SensorOptions.max_failed_bends` times (after that, a bend that moves nothing is not
   the alloy's doing: a stalled wheel, say, which the loop's watchdog then ends).
 """
@@ -52,8 +52,7 @@ class SensorOptions:
         (the prototype's nodal calibration: the ends melt 5.3 s after the thermistor's part;
         the filter itself says molten ~1 s after its model).
     dwell_step_s : float
-        How much a segment's dwell grows when a bend asked of it moved nothing, and how long
-        it then counts as transitioning before it is tried again (s).
+        How much a segment's dwell grows when a bend asked of it moved nothing (s).
     max_dwell_s : float
         The dwell never grows beyond this (s).
     max_failed_bends : int
@@ -113,7 +112,6 @@ class SensorEstimator:
         self._t_s = t_s
         self._dwell = [self.options.soft_dwell_s] * 2
         self._molten_since: list[float | None] = [None, None]
-        self._retry_at = [t_s, t_s]
         self._last: Estimate | None = None
         self.failed_bends = [0, 0]
 
@@ -133,8 +131,7 @@ class SensorEstimator:
             since = self._molten_since[j]
             if since is None:
                 since = self._molten_since[j] = t_s
-            ready = t_s - since >= self._dwell[j] - 1e-9 and t_s >= self._retry_at[j] - 1e-9
-            out.append("soft" if ready else "transitioning")
+            out.append("soft" if t_s - since >= self._dwell[j] - 1e-9 else "transitioning")
         return (out[0], out[1])
 
     def _soft_wait(self, t_s: float, stiffness: tuple[str, str]) -> tuple[float, float]:
@@ -146,7 +143,7 @@ class SensorEstimator:
             elif since is None:
                 out.append(self._dwell[j])
             else:
-                out.append(max(0.0, self._dwell[j] - (t_s - since), self._retry_at[j] - t_s))
+                out.append(max(0.0, self._dwell[j] - (t_s - since)))
         return (out[0], out[1])
 
     def _estimate(self, y: Measurement, belief: ThermalBelief) -> Estimate:
@@ -160,8 +157,7 @@ class SensorEstimator:
 
     def _check_bend(self, u: Command, y: Measurement) -> None:
         """A bend asked of soft segments that did not move the measured curvatures: those
-        segments are not molten yet (they count as soft again ``dwell_step_s`` later, and their
-        dwell grows by as much)."""
+        segments are not molten yet (their dwell restarts, longer)."""
         last = self._last
         if last is None:
             return
@@ -181,11 +177,9 @@ class SensorEstimator:
                     or self.failed_bends[j] >= o.max_failed_bends):
                 continue
             if abs(measured[j]) < o.probe_ratio * abs(predicted[j]):
-                # not molten yet: soft again after dwell_step_s (the filter has been confident
-                # for the whole dwell already), and the dwell of the next melt one step longer
                 self.failed_bends[j] += 1
                 self._dwell[j] = min(self._dwell[j] + o.dwell_step_s, o.max_dwell_s)
-                self._retry_at[j] = y.t_s + o.dwell_step_s
+                self._molten_since[j] = y.t_s
 
     def reset(self, task: Task, y0: Measurement) -> Estimate:
         """Start a new task from the first reading (taken at room temperature).
