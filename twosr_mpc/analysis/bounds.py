@@ -22,8 +22,7 @@ Derivation (proof sketch)
 **What the plant allows.** A segment's curvature changes only in a step that starts with that
 segment fully molten and the other fully solid or fully molten too (the plant moves nothing while
 any segment is part-molten, :func:`~twosr_mpc.model.modes.motion_mode`). The task is complete
-only at a
-sample where both segments are fully solid and q is within tolerance. The pose (x, y, phi)
+only at a sample where both segments are fully solid and q is within tolerance. The pose (x, y, phi)
 changes only while both segments are fully solid (rigid driving, the shape fixed) or while one or
 both are fully molten (Case 2/3 swings of the body). Wheel speeds never exceed ``omega_max``
 (the allocation QP and its fall-back keep ``|omega_i| <= omega_max`` exactly).
@@ -65,15 +64,13 @@ fully molten for at least ``b_j`` seconds of steps, and (3) be fully solid again
   cooling, so by the comparison principle solidifying takes at least ``solidify_s`` = the time
   from the alloy just molten (every part at the liquidus) with every coil and rod at the liquidus
   and no current: 84.18 s for the prototype's nodal segment (84.26 s lumped). The last molten
-  sample is no earlier than
-  ``melt_s + (n_j - 1) dt`` (n_j molten steps, none before ``melt_s``), so
+  sample is no earlier than ``melt_s + (n_j - 1) dt`` (n_j molten steps, none before ``melt_s``), so
   ``T_j >= melt_s + (n_j - 1) dt + solidify_s - THERMAL_SLACK_S`` (the slack covers the driver's
   current rise at the start, ~0.03 s of full power, and rounding).
 
   Why not simply ``melt + b_j + (solidification after the first melt, 85.72 s lumped)``: (a) when
-  the
-  heater is cut at the first melt, the coil and the rod, ~2 K above the alloy, keep it molten for
-  a further ~0.2 s while it already cools, so a short bend fits into the cooling; (b) for a long
+  the heater is cut at the first melt, the coil and the rod, ~2 K above the alloy, keep it molten
+  for a further ~0.2 s while it already cools, so a short bend fits into the cooling; (b) for a long
   bend a planner need not hold the soft set-point (which heats the alloy to 65 °C and lengthens
   the cooling towards the 90 s from 65 °C): toggling the set-points keeps it just molten, and
   with 20 s to bend that completes 0.8 s sooner than heating-then-cutting. Either way that sum
@@ -119,10 +116,10 @@ melting a, bending the difference with a alone while b heats below its solidus, 
 and bending both together in Case 3 (melt + bend + solidify + bend + solidify, the sequential
 plan, is some 30 s longer). Assumption A2: at every sample at which a segment is fully solid,
 its coils and rods are at most ``T_hi``, the hottest any gets with the soft set-point held from
-t = 0 plus
-:data:`COIL_CEILING_MARGIN_K` (:func:`coil_ceiling_c`; 66.6 + 1 C on the prototype); the tests
-check it over random histories of the set-points. The paper's model moves the curvatures in
-Case 3 along a direction that changes with the shape, so this case is not used with it.
+t = 0 plus :data:`COIL_CEILING_MARGIN_K` (:func:`coil_ceiling_c`; 66.6 + 1 C on the prototype);
+the tests check it over random histories of the set-points. The paper's model moves the
+curvatures in Case 3 along a direction that changes with the shape, so this case is not used
+with it.
 
 **Motion part.** In the rigid mode the body twist ``(u0, v0, r0)`` satisfies
 ``|V(q, (0, 0)) [0, 0, u0, v0, r0]|_inf <= omega_max``, V depending on the shape only. The body

@@ -13,8 +13,7 @@ from twosr_mpc.estimators.thermal import ThermalBelief, ThermalEKF, ThermalEKFOp
 from twosr_mpc.loop.interfaces import Estimator, Measurement
 
 __all__ = ["CommandedStiffness", "OpenLoopThermal", "SensorEstimator", "SensorOptions",
-           "ThermalEKF",
-           "ThermalEKFOptions", "ThermalBelief", "default_estimator"]
+           "ThermalEKF", "ThermalEKFOptions", "ThermalBelief", "default_estimator"]
 
 
 def default_estimator(robot: Robot, y0: Measurement) -> Estimator:

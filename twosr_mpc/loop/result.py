@@ -37,9 +37,8 @@ SEGMENT_STATES = ("rigid", "soft", "transitioning")
 SUMMARY_KEYS = (
     "task", "planner", "model", "plant", "success", "status", "task_time_s", "switches",
     "heater_energy_j", "heater_switches", "heater_switches_max", "part_molten_moves",
-    "final_position_m",
-    "final_orientation_rad", "final_curvature_per_m",
-    "compute_p50_s", "compute_p95_s", "compute_max_s", "wall_s", "planner_status",
+    "final_position_m", "final_orientation_rad", "final_curvature_per_m", "compute_p50_s",
+    "compute_p95_s", "compute_max_s", "wall_s", "planner_status",
 )
 
 #: Top-level keys of the JSON, in the order :meth:`RunResult.to_dict` writes them.
@@ -257,8 +256,7 @@ class RunResult:
         when the task was not reached, a non-finite final error None, ``wall_s`` None when not
         measured; ``switches`` is :attr:`stiffness_switches`, ``heater_switches`` the two
         heaters' switches together and ``heater_switches_max`` the most of one heater's;
-        ``compute_*`` the per-step
-        p50, p95 and max of :attr:`compute`."""
+        ``compute_*`` the per-step p50, p95 and max of :attr:`compute`."""
         e = self.final_error
         c = self.compute
         return {

@@ -10,8 +10,8 @@
 
 A task succeeds when the true configuration is within tolerance and both segments are truly
 rigid (the shape locked): the plant's truth scores, the estimate only steers. The interfaces are
-in :mod:`twosr_mpc.loop.interfaces`; this module knows no
-concrete plant, controller or estimator.
+in :mod:`twosr_mpc.loop.interfaces`; this module knows no concrete plant, controller or
+estimator.
 """
 
 from __future__ import annotations

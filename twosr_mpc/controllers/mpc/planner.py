@@ -22,8 +22,8 @@ Each control step (:meth:`MPCPlanner.make_step`):
    tracking NLP as its fall-back; one segment molten, the other solid (it anchors the bend),
    and its curvature off -> a Case-1 bend by that segment's own LU (the body stays still); both
    molten in a joint plan -> a Case-3 bend by both LUs; otherwise the wheels rest. The NLPs
-   (:class:`~twosr_mpc.controllers.mpc.motion.MotionPlanner`) are built once
-   per mode and warm-started.
+   (:class:`~twosr_mpc.controllers.mpc.motion.MotionPlanner`) are built once per mode and
+   warm-started.
 
 Fall-backs, recorded per step in ``Command.info["planner_status"]``: a schedule that fails or
 does not check -> the previous schedule, shifted to now (``"shifted"``); none, or every solve

@@ -557,7 +557,7 @@ class ScheduleSolver:
         lay = _layout(self.max_cycles)
         return len(lay.continuous), len(lay.binary)
 
-    def _polish(self, raw: np.ndarray, d: _Data) -> np.ndarray | None:
+    def _polish(self, raw: np.ndarray, d: _Data, amat: ca.DM) -> np.ndarray | None:
         """Re-solve with every binary fixed at HiGHS's (rounded) choice: a binary within
         HiGHS's integrality tolerance, times a big-M of the horizon, can leave the rounded
         answer short of the rows by more than the feasibility tolerance; the times of the same
@@ -570,8 +570,7 @@ class ScheduleSolver:
         lbx, ubx = d.lbx.copy(), d.ubx.copy()
         lbx[ib] = ubx[ib] = np.round(raw[ib])
         try:
-            res = self._solver(g=d.cost, a=ca.DM(self._pattern, d.amat.data), lba=d.lo,
-                               uba=d.hi, lbx=lbx, ubx=ubx)
+            res = self._solver(g=d.cost, a=amat, lba=d.lo, uba=d.hi, lbx=lbx, ubx=ubx)
         except RuntimeError:
             return None
         if not self._solver.stats().get("success", False):
@@ -585,9 +584,9 @@ class ScheduleSolver:
         d = _problem_data(problem, self.max_cycles)  # built once, for the solve and the check
         if d.amat.nnz != self._pattern.nnz():  # cannot happen: the rows' structure is fixed
             raise RuntimeError("schedule constraint pattern changed")
+        amat = ca.DM(self._pattern, d.amat.data)
         try:
-            res = self._solver(g=d.cost, a=ca.DM(self._pattern, d.amat.data), lba=d.lo,
-                               uba=d.hi, lbx=d.lbx, ubx=d.ubx)
+            res = self._solver(g=d.cost, a=amat, lba=d.lo, uba=d.hi, lbx=d.lbx, ubx=d.ubx)
         except RuntimeError:
             return None
         if not self._solver.stats().get("success", False):
@@ -595,7 +594,7 @@ class ScheduleSolver:
         raw = np.asarray(res["x"]).ravel()
         x = _checked(raw, self.max_cycles, d)
         if x is None:
-            x = self._polish(raw, d)
+            x = self._polish(raw, d, amat)
         if x is None:
             return None
         return _to_schedule(x, problem, self.max_cycles, float(d.cost @ x + d.offset),
