@@ -45,6 +45,9 @@ def test_mpc_reaches_paper_task_and_beats_greedy(robot, paper_run, name):
 #: The MPC's heater-switch bound on these tasks: one heating cycle a segment, and a heater
 #: switches once per intended transition (the latch), so on and off at most.
 MPC_HEATER_SWITCHES_PER_SEGMENT = 2
+#: The issue's per-pair limit on a sampled true robot: 1.15 x the oracle run (the MPC given the
+#: true robot as its model), which takes 305.6 s on sampled robot 3's paper-4.
+SAMPLED_ROBOT_3_PAPER_4_S = 1.15 * 305.6
 #: The room of the failure the estimator must survive: 4.4 C colder than the robot file's.
 COLD_ROOM_C = 17.6
 
@@ -205,6 +208,93 @@ def test_a_rigid_segment_within_tolerance_is_not_reshaped(robot):
     assert all(s[0] == "rigid" for s in res.stiffness)
     greedy = solve(task, robot, "greedy")
     assert greedy.success and res.task_time_s <= greedy.task_time_s + TIME_SLACK_S
+
+
+def _kinds_plan(first: int, joint: bool = False, hybrid: int | None = None,
+                drive_before: bool = False):
+    """A schedule of two cycles, segment ``first`` bending first."""
+    from twosr_mpc.controllers.mpc.schedule import Cycle, Schedule
+
+    early = Cycle(heat_on_s=0.0, bend_at_s=50.0, bend_s=2.0, heat_off_s=52.0)
+    late = Cycle(heat_on_s=0.0, bend_at_s=100.0, bend_s=2.0, heat_off_s=102.0)
+    cycles = (early, late) if first == 0 else (late, early)
+    return Schedule(((cycles[0],), (cycles[1],)), ((drive_before,), (drive_before,)), 0.0,
+                    5.0 if drive_before else 0.0, 190.0, 190.0, "optimal", joint=joint,
+                    hybrid=hybrid)
+
+
+@pytest.mark.parametrize(("first", "joint", "hybrid", "kappa", "expected"), [
+    (1, False, None, (0.0, 0.0), (True, False)),   # 1 bends first: 0 anchors it, kept warm
+    (0, False, None, (0.0, 0.0), (False, False)),  # 0 bends first: nothing to anchor
+    (1, True, None, (0.0, 0.0), (False, False)),   # Case 3 together: no anchor
+    (1, False, 1, (0.0, 0.0), (True, False)),      # 1's single bend of a hybrid plan to come
+    (1, False, 1, (15.0, 0.0), (False, False)),    # ... done: the curvatures differ as the
+])                                                 # target's (15, 0) do
+def test_an_anchor_is_kept_warm_below_the_solidus_until_it_is_free(
+        robot, first, joint, hybrid, kappa, expected):
+    """On a true robot that melts later and heats its other segment faster than its model
+    (sampled robot 2: latent heat x 1.13, loss x 0.76), segment 1 of paper-3 crossed its solidus
+    before segment 0's single bend: no plan was feasible any more, the MPC fell back to greedy
+    and took 748 s with 6 switches of each heater (the oracle: ~316 s). A segment the plan heats
+    while it must still anchor the other's bend now heats only to the warm set-point."""
+    from twosr_mpc.loop.interfaces import Estimate
+
+    planner = MPCPlanner(robot)
+    planner.reset(_short_task(robot))
+    planner._plan = _kinds_plan(first, joint, hybrid)
+    q = np.array([0.25, 0.25, 0.0, *kappa])
+    x = Estimate(50.0, q, ("rigid", "transitioning"))
+    planner._heater = (0, 1)
+    heater = [1, 1]
+    warm = planner._keep_warm(x, q, heater, (True, True), False)
+    assert warm == expected
+    assert heater == [0 if expected[0] else 1, 1]
+    # the other segment done: nothing to anchor
+    heater = [1, 1]
+    assert planner._keep_warm(x, q, heater, (True, False), False) == (False, False)
+    assert heater == [1, 1]
+
+
+@pytest.mark.closed_loop
+def test_on_a_robot_unlike_its_model_the_mpc_keeps_one_heating_cycle_per_segment(robot):
+    """Sampled true robot 3 (room 16.7 C, latent heat x 1.12, alloy x 0.88), paper-4: without
+    the warm anchor the MPC's plan went infeasible, the greedy fall-back ran segment 0 through a
+    second cycle (4 switches) and the task took 396 s; now one cycle each, the anchor solid
+    throughout."""
+    from twosr_mpc.config.variation import sample_robot
+
+    res = solve(find_case("paper-4", robot), robot, "mpc", true_robot=sample_robot(robot, 3))
+    assert res.success, res.status
+    assert max(res.heater_switches) <= MPC_HEATER_SWITCHES_PER_SEGMENT
+    assert res.part_molten_moves == 0
+    assert res.planner_status.get("greedy", 0) == 0
+    assert res.task_time_s < SAMPLED_ROBOT_3_PAPER_4_S
+
+
+def test_a_soft_request_is_never_taken_back_and_a_warm_one_stays_warm(robot):
+    """Once asked to melt a segment is not kept warm again (two more switches); one kept warm
+    stays warm while the plan still runs its cycle later, and while the body drives first."""
+    from twosr_mpc.loop.interfaces import Estimate
+
+    planner = MPCPlanner(robot)
+    planner.reset(_short_task(robot))
+    planner._plan = _kinds_plan(1)
+    q = np.array([0.25, 0.25, 0.0, 0.0, 0.0])
+    x = Estimate(50.0, q, ("rigid", "transitioning"))
+    planner._heater = (1, 1)
+    heater = [1, 1]
+    assert planner._keep_warm(x, q, heater, (True, True), False) == (False, False)
+    assert heater == [1, 1]
+    planner._heater, planner._warm = (0, 1), (True, False)
+    heater = [0, 1]  # the plan heats segment 0 later
+    assert planner._keep_warm(x, q, heater, (True, True), False) == (True, False)
+    assert heater == [0, 1]
+    planner._warm = (False, False)
+    planner._plan = _kinds_plan(0, drive_before=True)
+    heater = [1, 0]
+    x = Estimate(50.0, q, ("rigid", "rigid"))
+    assert planner._keep_warm(x, q, heater, (True, False), True) == (True, False)
+    assert heater == [0, 0]
 
 
 @pytest.mark.parametrize(("joint", "hybrid", "expected"), [

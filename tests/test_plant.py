@@ -382,3 +382,47 @@ def test_a_bend_lands_on_the_limit_with_a_consistent_pose(robot):
     _, used, hit = kin.step_to_limit(q0, (0, 1), v, plant.dt_s, lim)
     assert hit and 0 < used < plant.dt_s
     assert np.allclose(y.q, np.asarray(kin.step(q0, (0, 1), v, used)).ravel(), atol=1e-12)
+
+
+#: The warm set-point's overshoot allowed on the plant's hottest section (K).
+WARM_OVERSHOOT_C = 0.5
+#: How close to the warm set-point a held segment settles (K).
+WARM_SETTLE_C = 0.3
+
+
+@pytest.mark.parametrize("seed", [None, 2])
+def test_a_segment_kept_warm_stays_solid_below_the_solidus(robot, seed):
+    """``Command.warm`` on a rigid request: the heater holds the warm set-point, every section
+    of the alloy stays solid (the nominal robot and a sampled one that heats faster), the
+    request is still rigid (no heater switch, no transition timeout), and the telemetry shows
+    the set-point; the soft request then melts it."""
+    from twosr_mpc.config.variation import sample_robot
+    from twosr_mpc.model.thermal import request_setpoints
+
+    true = robot if seed is None else sample_robot(robot, seed)
+    th = true.thermal
+    plant = ThermalPlant(true)
+    plant.reset(np.zeros(5))
+    warm = Command((0, 0), np.zeros(5), warm=(True, False))
+    hottest = -math.inf
+    for _ in range(int(200.0 / plant.dt_s)):
+        plant.make_step(warm)
+        hottest = max(hottest, float(np.max(plant.thermal.section_temperature_c[0])))
+        assert plant.stiffness == ("rigid", "rigid")
+        assert plant.fault is None
+    assert hottest < th.warm_setpoint_c + WARM_OVERSHOOT_C < th.solidus_c
+    assert abs(float(plant.thermal.measured_c[0]) - th.warm_setpoint_c) < WARM_SETTLE_C
+    assert plant.heater_switches == (0, 0)
+    assert plant.telemetry()["setpoint_c"].tolist() == [th.warm_setpoint_c, th.rigid_setpoint_c]
+    assert request_setpoints(true, (0, 0), (True, False)).tolist() == [
+        th.warm_setpoint_c, th.rigid_setpoint_c]
+    # a soft request wins over warm; released, the warm segment melts
+    assert request_setpoints(true, (1, 0), (True, True)).tolist() == [
+        th.soft_setpoint_c, th.warm_setpoint_c]
+    soft = Command((1, 0), np.zeros(5), warm=(True, False))
+    for _ in range(int(100.0 / plant.dt_s)):
+        plant.make_step(soft)
+        if plant.stiffness[0] == "soft":
+            break
+    assert plant.stiffness[0] == "soft"
+    assert plant.heater_switches == (1, 0)

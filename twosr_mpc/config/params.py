@@ -150,12 +150,15 @@ class Thermal:
     The first group is the paper's (set-points, targets, thermistor range); the rest describes one
     segment's construction, materials, heater circuit and cascaded PI controller, used by
     :mod:`twosr_mpc.model.thermal`. ``melting_point_c`` is the liquidus (fully molten above it) and
-    ``solidus_c`` the end of solidification (fully solid below it).
+    ``solidus_c`` the end of solidification (fully solid below it). ``warm_setpoint_c`` (below the
+    solidus) keeps a segment solid but warm, ready to melt: the MPC holds a segment that must still
+    anchor the other's bend there while it heats.
     """
 
     melting_point_c: float = _temperature()
     soft_setpoint_c: float = _temperature()
     rigid_setpoint_c: float = _temperature()
+    warm_setpoint_c: float = _temperature()
     ambient_c: float = _temperature()
     melt_time_s: float = _positive()
     solidify_time_s: float = _positive()
@@ -205,6 +208,11 @@ class Thermal:
         if not self.rigid_setpoint_c < self.melting_point_c < self.soft_setpoint_c:
             raise ConfigError(
                 f"{where}: [thermal] needs rigid_setpoint_c < melting_point_c < soft_setpoint_c"
+            )
+        if not self.rigid_setpoint_c < self.warm_setpoint_c < self.solidus_c:
+            raise ConfigError(
+                f"{where}: [thermal] needs rigid_setpoint_c < warm_setpoint_c < solidus_c (a "
+                f"segment kept warm stays solid)"
             )
         if not self.thermistor_min_c < self.thermistor_max_c:
             raise ConfigError(f"{where}: [thermal] needs thermistor_min_c < thermistor_max_c")

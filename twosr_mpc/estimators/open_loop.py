@@ -13,7 +13,7 @@ import numpy as np
 from twosr_mpc.config.params import Robot
 from twosr_mpc.config.tasks import Task
 from twosr_mpc.loop.interfaces import Command, Estimate, Measurement
-from twosr_mpc.model.thermal import FibreThermal
+from twosr_mpc.model.thermal import FibreThermal, request_setpoints
 
 __all__ = ["OpenLoopThermal"]
 
@@ -48,10 +48,7 @@ class OpenLoopThermal:
 
     def make_step(self, u: Command, y: Measurement) -> Estimate:
         """Step the model over the elapsed time with the set-points ``u`` asked for."""
-        th = self.robot.thermal
         if y.t_s > self._t_s:
-            sp = np.array([th.soft_setpoint_c if int(s) else th.rigid_setpoint_c
-                           for s in u.sigma])
-            self._model.step(sp, y.t_s - self._t_s)
+            self._model.step(request_setpoints(self.robot, u.sigma, u.warm), y.t_s - self._t_s)
             self._t_s = y.t_s
         return self._estimate(y)

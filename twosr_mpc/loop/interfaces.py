@@ -137,12 +137,18 @@ class Command:
         Set when the controller ends the task itself (e.g. ``"stalled"``); the loop stops.
     info : dict
         Free-form diagnostics of the step (e.g. which fall-back was used).
+    warm : tuple of bool
+        Per segment requested rigid (``sigma`` 0): keep it warm, at the robot's
+        ``warm_setpoint_c`` below the solidus, instead of cooling it (a thermal plant's heater
+        holds that set-point; the request is still "rigid", so it is no heater switch).
+        Ignored for a segment requested soft, and by a plant without heaters.
     """
 
     sigma: tuple[int, int]
     v: np.ndarray
     status: str | None = None
     info: dict = field(default_factory=dict)
+    warm: tuple[bool, bool] = (False, False)
 
 
 @runtime_checkable

@@ -54,7 +54,8 @@ _COMPUTE_KEYS = ("total_s", "steps", "per_step_p50_s", "per_step_p95_s", "max_s"
 _TRAJECTORY_KEYS = ("t", "q", "sigma", "stiffness", "v", "wheel_speed_rad_s")
 #: Widths of the telemetry the thermal plant records (any other telemetry: any width).
 _TELEMETRY_WIDTHS = {"temperature_c": 2, "measured_c": 2, "melt_fraction": 2,
-                     "melt_min": 2, "melt_max": 2, "heater_current_a": 2}
+                     "melt_min": 2, "melt_max": 2, "heater_current_a": 2,
+                     "setpoint_c": 2}
 
 
 @dataclass(frozen=True)

@@ -78,7 +78,8 @@ from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
 from twosr_mpc.errors import InputError
 
 __all__ = ["FAULTS", "MELT_EPS", "SegmentConstants", "segment_constants", "thermistor_voltage_v",
-           "thermistor_temperature_c", "FibreThermal", "transition_times", "time_until"]
+           "thermistor_temperature_c", "FibreThermal", "transition_times", "time_until",
+           "request_setpoints"]
 
 FAULTS = ("thermistor_open", "thermistor_stuck", "heater_open")
 """Faults that :meth:`FibreThermal.inject` accepts."""
@@ -248,6 +249,15 @@ class SegmentLike(Protocol):
     def coil_rod_conductance_w_k(self) -> float: ...
     @property
     def lead_resistance_ohm(self) -> float: ...
+
+
+def request_setpoints(robot: Robot, sigma: Any, warm: Any = (False, False)) -> np.ndarray:
+    """The heater set-points of a request (°C), shape (2,): ``soft_setpoint_c`` for a segment
+    requested soft (``sigma`` 1), ``warm_setpoint_c`` for one requested rigid and kept warm,
+    ``rigid_setpoint_c`` otherwise."""
+    th = robot.thermal
+    return np.array([th.soft_setpoint_c if int(sigma[j]) else
+                     th.warm_setpoint_c if warm[j] else th.rigid_setpoint_c for j in (0, 1)])
 
 
 def check_setpoints(robot: Robot, setpoints_c: Any) -> np.ndarray:

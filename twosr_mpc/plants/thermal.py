@@ -47,7 +47,7 @@ from twosr_mpc.loop.interfaces import Command, Measurement
 from twosr_mpc.model.kinematics import get_kinematics
 from twosr_mpc.model.modes import RIGID, motion_mode
 from twosr_mpc.model.sensors import EncoderBank, adc_counts
-from twosr_mpc.model.thermal import FibreThermal, transition_times
+from twosr_mpc.model.thermal import FibreThermal, request_setpoints, transition_times
 from twosr_mpc.model.thermal_nodes import NodalFibreThermal, nodal_transition_times
 from twosr_mpc.model.wheels import WHEEL_RULES, check_wheel_rule, wheel_functions
 from twosr_mpc.plants.allocation import WheelAllocator
@@ -256,6 +256,7 @@ class ThermalPlant:
             "melt_min": np.array(low, dtype=float),
             "melt_max": np.array(high, dtype=float),
             "heater_current_a": np.array(th.heater_current_a, dtype=float),
+            "setpoint_c": np.array(th.setpoint_c, dtype=float),
         }
 
     def measure(self) -> Measurement:
@@ -372,10 +373,7 @@ class ThermalPlant:
         self._inject_due_faults()
         self._move(u)
         requested = ["soft" if int(s) else "rigid" for s in u.sigma]
-        th = self.robot.thermal
-        setpoints = np.array([th.soft_setpoint_c if r == "soft" else th.rigid_setpoint_c
-                              for r in requested])
-        self.thermal.step(setpoints, self.dt_s)
+        self.thermal.step(request_setpoints(self.robot, u.sigma, u.warm), self.dt_s)
         self.t_s += self.dt_s
         self._monitor(requested)
         return self.measure()

@@ -24,6 +24,11 @@ Each control step (:meth:`MPCPlanner.make_step`):
    molten in a joint plan -> a Case-3 bend by both LUs; otherwise the wheels rest. The NLPs
    (:class:`~twosr_mpc.controllers.mpc.motion.MotionPlanner`) are built once per mode and
    warm-started.
+4. **Keep the anchor warm**: a solid segment the plan heats while it must still anchor the
+   other's bend (or the driving) that comes first is asked for "rigid, kept warm"
+   (``Command.warm``, the robot's ``warm_setpoint_c`` below the solidus) until it is free, then
+   to melt: a robot that heats faster or melts later than its model never finds its anchor
+   part-molten.
 
 Fall-backs, recorded per step in ``Command.info["planner_status"]``: a schedule that fails or
 does not check -> the previous schedule, shifted to now (``"shifted"``); none, or every solve
@@ -92,7 +97,9 @@ class MPCOptions:
         Fraction of the wheel-speed limit assumed when estimating motion times.
     anchor_margin_s : float
         The time a segment is predicted to stay solid while heating is shortened by this when
-        it anchors the other's bend: the true robot may heat faster than its model.
+        it anchors the other's bend (the true robot may heat faster than its model). 0 by
+        default: an anchor the plan heats is kept warm below the solidus until it is free
+        (:meth:`MPCPlanner._keep_warm`), so it cannot melt too early.
     stuck_after_s : float
         When every schedule solve has failed for this long, the step falls back to the greedy
         planner (which may run a segment through a second cycle) instead of the shifted plan.
@@ -121,7 +128,7 @@ class MPCOptions:
     curvature_margin: float = 0.9
     goal_radius: float = 0.4
     nominal_speed_fraction: float = 0.7
-    anchor_margin_s: float = 5.0
+    anchor_margin_s: float = 0.0
     stuck_after_s: float = 30.0
     settle_s: float = 1.0
     prediction_step_s: float = 0.25
@@ -205,6 +212,7 @@ class MPCPlanner:
         self._x: Estimate | None = None
         self._failing_since: float | None = None
         self._heater = (0, 0)
+        self._warm = (False, False)
         self._plan: Schedule | None = None
         self._t_plan = 0.0
         self._t_attempt = 0.0
@@ -592,6 +600,52 @@ class MPCPlanner:
                 heater[j] = 0
         return heater
 
+    def _anchoring(self, q: np.ndarray, needs_bend: tuple[bool, bool],
+                   needs_drive: bool) -> tuple[bool, bool]:
+        """Per segment s: whether the plan still needs it solid, whatever its heater does: it
+        anchors a bend of the other that comes first (the other's own bend in a plan that bends
+        one after the other, or the other's single bend of a hybrid plan, until the curvatures
+        differ as the target's do), or the body still drives before s's cycle."""
+        plan = self._plan
+        if plan is None:
+            return (False, False)
+        assert self._task is not None
+        out = [False, False]
+        for s in (0, 1):
+            o = 1 - s
+            if needs_bend[o] and not plan.joint:
+                if plan.hybrid == o:
+                    e = self._errors(q)
+                    tol = self._task.tol(self.robot).curvature_per_m
+                    out[s] = abs(e[3] - e[4]) > tol * self.options.curvature_margin
+                elif plan.hybrid is None:
+                    out[s] = plan.cycle[o] and plan.first == o
+            if needs_drive and plan.cycle[s] and plan.drive_before[s][0]:
+                out[s] = True
+        return (out[0], out[1])
+
+    def _keep_warm(self, x: Estimate, q: np.ndarray, heater: list[int],
+                   needs_bend: tuple[bool, bool], needs_drive: bool) -> tuple[bool, bool]:
+        """Which segments to keep warm below the solidus (``Command.warm``), in place of the
+        soft request of ``heater`` (changed in place): a solid segment whose heater the plan
+        turns on while it must still anchor (:meth:`_anchoring`) heats only to the warm
+        set-point, so a robot that heats faster, or a bend that comes later, than predicted
+        never finds its anchor part-molten; it is asked to melt once it is free. One kept warm
+        stays warm, not cooled, while the plan still runs a cycle of it. A soft request already
+        in force is never taken back (that would be two more heater switches)."""
+        plan = self._plan
+        anchor = self._anchoring(q, needs_bend, needs_drive)
+        warm = [False, False]
+        for s in (0, 1):
+            if x.stiffness[s] != "rigid" or self._heater[s]:
+                continue
+            if heater[s] and anchor[s]:
+                heater[s] = 0
+                warm[s] = True
+            elif not heater[s] and self._warm[s] and plan is not None and plan.cycle[s]:
+                warm[s] = True
+        return (warm[0], warm[1])
+
     # -- the step ------------------------------------------------------------------------------
 
     def make_step(self, x: Estimate) -> Command:
@@ -632,7 +686,9 @@ class MPCPlanner:
         if status == "greedy":
             u = self._greedy.make_step(x)
             self._heater = (int(u.sigma[0]), int(u.sigma[1]))
+            self._warm = (False, False)
             return Command(u.sigma, u.v, u.status, {"planner_status": "greedy"})
+        self._warm = self._keep_warm(x, q, heater, needs_bend, needs_drive)
         self._heater = (heater[0], heater[1])
         v = self._move(q, x, needs_bend, needs_drive)
         if not np.all(np.isfinite(v)):
@@ -642,4 +698,4 @@ class MPCPlanner:
                                           (1, 0) if v[0] else (0, 1))
         omega = np.asarray(self._V(q, mode)) @ v
         self._omega = omega if np.all(np.isfinite(omega)) else np.zeros(4)
-        return Command(self._heater, v, info={"planner_status": status})
+        return Command(self._heater, v, info={"planner_status": status}, warm=self._warm)
