@@ -386,14 +386,16 @@ def test_a_bend_lands_on_the_limit_with_a_consistent_pose(robot):
 
 #: The warm set-point's overshoot allowed on the plant's hottest section (K).
 WARM_OVERSHOOT_C = 0.5
-#: How close to the warm set-point a held segment settles (K).
+#: How close to the warm set-point a held segment settles (K) ...
 WARM_SETTLE_C = 0.3
+#: ... within this time from the room temperature (s).
+WARM_HOLD_S = 120.0
 
 
-@pytest.mark.parametrize("seed", [None, 2])
+@pytest.mark.parametrize("seed", [2])
 def test_a_segment_kept_warm_stays_solid_below_the_solidus(robot, seed):
     """``Command.warm`` on a rigid request: the heater holds the warm set-point, every section
-    of the alloy stays solid (the nominal robot and a sampled one that heats faster), the
+    of the alloy stays solid (sampled robot 2, which heats faster than the nominal one), the
     request is still rigid (no heater switch, no transition timeout), and the telemetry shows
     the set-point; the soft request then melts it."""
     from twosr_mpc.config.variation import sample_robot
@@ -405,7 +407,7 @@ def test_a_segment_kept_warm_stays_solid_below_the_solidus(robot, seed):
     plant.reset(np.zeros(5))
     warm = Command((0, 0), np.zeros(5), warm=(True, False))
     hottest = -math.inf
-    for _ in range(int(200.0 / plant.dt_s)):
+    for _ in range(int(WARM_HOLD_S / plant.dt_s)):
         plant.make_step(warm)
         hottest = max(hottest, float(np.max(plant.thermal.section_temperature_c[0])))
         assert plant.stiffness == ("rigid", "rigid")

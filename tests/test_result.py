@@ -63,7 +63,7 @@ def test_round_trip_through_json_of_a_failed_thermal_run(not_reached):
     assert math.isnan(back.task_time_s) and not back.success
     assert as_json(back) == data
     assert set(back.telemetry) == {"temperature_c", "measured_c", "melt_fraction", "melt_min",
-                                   "melt_max", "heater_current_a"}
+                                   "melt_max", "heater_current_a", "setpoint_c"}
     assert back.summary() == not_reached.summary()
     assert tuple(back.summary()) == SUMMARY_KEYS
     # the result's own dict (NaN task time) passes too
