@@ -37,9 +37,9 @@ def _heat_until_soft(robot, est: SensorEstimator, sim: FibreThermal, q: np.ndarr
     return t_s
 
 
-def test_soft_only_after_the_dwell_and_a_bend_that_moves_nothing_lengthens_it(robot):
+def test_soft_only_after_the_dwell_and_a_bend_that_moves_nothing_retries_it(robot):
     task = find_case("paper-2", robot)
-    est = SensorEstimator(robot, options=SensorOptions(soft_dwell_s=2.0, dwell_step_s=1.5))
+    est = SensorEstimator(robot, options=SensorOptions(soft_dwell_s=2.0, retry_s=1.5))
     sim = FibreThermal(robot)
     q = np.asarray(task.start_q, dtype=float)
     est.reset(task, _measure(robot, sim, 0.0, q))
@@ -52,30 +52,42 @@ def test_soft_only_after_the_dwell_and_a_bend_that_moves_nothing_lengthens_it(ro
     sim.step(np.array([robot.thermal.soft_setpoint_c] * 2), DT_S)
     x = est.make_step(bend, _measure(robot, sim, t + DT_S, q))
     assert x.stiffness[0] == "transitioning" and est.failed_bends == [1, 0]
-    assert est.dwell_s == pytest.approx((3.5, 2.0))
+    assert x.soft_wait_s[0] == pytest.approx(1.5)
+    # both segments' next melts wait as long as this one needed (they are built alike)
+    learnt = t + DT_S - confident + 1.5
+    assert est.dwell_s == pytest.approx((learnt, learnt))
+    # tried again retry_s later, not after a whole new dwell
     t2 = _heat_until_soft(robot, est, sim, q, hold, t + DT_S)
-    assert t2 - (t + DT_S) == pytest.approx(3.5, abs=DT_S)
+    assert t2 - (t + DT_S) == pytest.approx(1.5, abs=DT_S)
+    assert est._molten_since[0] == confident
 
 
-def test_after_enough_failed_bends_the_segment_stays_soft(robot):
-    """A bend that never moves (a stalled wheel) is at last left to the loop's watchdog."""
+def test_bends_that_never_move_are_left_to_the_watchdog_after_max_dwell(robot):
+    """A bend that never moves (a stalled wheel) is retried every retry_s until max_dwell_s
+    after the filter was first confident; then the segment stays soft, and the commanded motion
+    that gets nowhere is the loop's watchdog's to end."""
     task = find_case("paper-2", robot)
-    limit = 3
-    step = 0.01
-    est = SensorEstimator(robot, options=SensorOptions(soft_dwell_s=0.0, dwell_step_s=step,
-                                                       max_failed_bends=limit))
+    retry, limit = 0.1, 1.0
+    est = SensorEstimator(robot, options=SensorOptions(soft_dwell_s=0.0, retry_s=retry,
+                                                       max_dwell_s=limit))
     sim = FibreThermal(robot)
     q = np.asarray(task.start_q, dtype=float)
     est.reset(task, _measure(robot, sim, 0.0, q))
     t = _heat_until_soft(robot, est, sim, q, Command((1, 0), np.zeros(5)), 0.0)
+    confident = est._molten_since[0]
     bend = Command((1, 0), np.array([0.02, 0.0, 0.0, 0.0, 0.0]))
     states = []
-    for k in range(4 * limit + 4):
+    n = int(round(3 * limit / DT_S))
+    for k in range(n):
         x = est.make_step(bend, _measure(robot, sim, t + (k + 1) * DT_S, q))
         states.append(x.stiffness[0])
-    assert est.failed_bends == [limit, 0]
-    assert est.dwell_s[0] == pytest.approx(limit * step)  # it grew no further
-    assert states[-limit:] == ["soft"] * limit  # the bend asked and refused, soft all the same
+    # one failure per retry while within max_dwell_s of the first confident call
+    assert est.failed_bends[0] == pytest.approx(limit / (retry + DT_S), abs=2)
+    assert est.failed_bends[1] == 0
+    assert est.dwell_s[0] == pytest.approx(limit)  # it grew no further
+    last = int(round((confident + limit + retry - t) / DT_S)) + 1
+    assert set(states[last:]) == {"soft"}  # the bend asked and refused, soft all the same
+    assert "transitioning" in states[:last]
 
 
 def test_a_bend_that_moves_keeps_the_segment_soft(robot):
@@ -100,5 +112,5 @@ def test_the_estimator_needs_thermistors(robot):
         est.reset(task, Measurement(0.0, np.asarray(task.start_q)))
     with pytest.raises(InputError, match="sensor option probe_ratio"):
         SensorOptions(probe_ratio=2.0)
-    with pytest.raises(InputError, match="sensor option max_failed_bends"):
-        SensorOptions(max_failed_bends=-1)
+    with pytest.raises(InputError, match="sensor option retry_s"):
+        SensorOptions(retry_s=-1.0)

@@ -17,10 +17,14 @@ Each segment's stiffness, with its margins:
   seconds later (5.3 s on the prototype's nodal calibration), which a lumped model cannot see.
   The dwell starts at :attr:`SensorOptions.soft_dwell_s`, the robot's figure, and is learnt: a
   bend that was asked for and did not move the measured curvatures (the camera sees nothing
-  bend) shows that a segment is not yet molten, so that segment counts as transitioning again
-  and its dwell grows by :attr:`SensorOptions.dwell_step_s`, up to
-  :attr:`SensorOptions.max_failed_bends` times (after that, a bend that moves nothing is not
-  the alloy's doing: a stalled wheel, say, which the loop's watchdog then ends).
+  bend) shows that a segment is not yet molten, so that segment counts as transitioning for
+  :attr:`SensorOptions.retry_s` and is then tried again, and the dwell of both segments' next
+  melts grows to the time that had passed, plus the retry (the segments are built alike). The
+  retries are bounded in time, not in number: a bend that still moves nothing
+  :attr:`SensorOptions.max_dwell_s` after the filter was first confident is not the alloy's
+  doing (a stalled wheel, say, which the loop's watchdog then ends), and the segment stays soft.
+  The bound is in time because how long the segment's ends lag its thermistor is a property of
+  the robot (its room, its alloy), not of how often the bend is tried.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ import numpy as np
 
 from twosr_mpc.config.params import Robot
 from twosr_mpc.config.tasks import Task
-from twosr_mpc.errors import InputError, require_count, require_number
+from twosr_mpc.errors import InputError, require_number
 from twosr_mpc.estimators.thermal import ThermalBelief, ThermalEKF, ThermalEKFOptions
 from twosr_mpc.loop.interfaces import Command, Estimate, Measurement, mode_of
 from twosr_mpc.model.kinematics import get_kinematics
@@ -51,15 +55,15 @@ class SensorOptions:
         as soft (s): the time the whole segment lags its thermistor, measured on the robot
         (the prototype's nodal calibration: the ends melt 5.3 s after the thermistor's part;
         the filter itself says molten ~1 s after its model).
-    dwell_step_s : float
-        How much a segment's dwell grows when a bend asked of it moved nothing (s).
+    retry_s : float
+        After a bend asked of a segment moved nothing, it counts as transitioning for this long
+        before it is tried again (s).
     max_dwell_s : float
-        The dwell never grows beyond this (s).
-    max_failed_bends : int
-        After this many bends of a segment that moved nothing, the estimator no longer takes
-        one for an alloy not yet molten: the segment stays soft and the commanded motion that
-        gets nowhere is the closed loop's to judge (its progress watchdog ends the task with
-        ``"stalled"``, e.g. for a stalled wheel).
+        A bend that moves nothing this long after the filter was first confident that the
+        segment is molten is no longer taken for an alloy not yet molten: the segment stays
+        soft and the commanded motion that gets nowhere is the closed loop's to judge (its
+        progress watchdog ends the task with ``"stalled"``, e.g. for a stalled wheel); the
+        learnt dwell never grows beyond it either (s).
     probe_min_per_m : float
         A step's bend counts as asked for when the model predicts at least this change of a
         curvature (1/m) from the command.
@@ -70,17 +74,15 @@ class SensorOptions:
     """
 
     soft_dwell_s: float = 4.5
-    dwell_step_s: float = 1.0
-    max_dwell_s: float = 30.0
-    max_failed_bends: int = 8
+    retry_s: float = 1.0
+    max_dwell_s: float = 60.0
     probe_min_per_m: float = 0.005
     probe_ratio: float = 0.1
     thermal: ThermalEKFOptions = ThermalEKFOptions()
 
     def __post_init__(self) -> None:
-        for name in ("soft_dwell_s", "dwell_step_s", "max_dwell_s"):
+        for name in ("soft_dwell_s", "retry_s", "max_dwell_s"):
             require_number(getattr(self, name), f"sensor option {name}", strict=False)
-        require_count(self.max_failed_bends, "sensor option max_failed_bends")
         require_number(self.probe_min_per_m, "sensor option probe_min_per_m")
         require_number(self.probe_ratio, "sensor option probe_ratio", maximum=1.0)
 
@@ -112,6 +114,7 @@ class SensorEstimator:
         self._t_s = t_s
         self._dwell = [self.options.soft_dwell_s] * 2
         self._molten_since: list[float | None] = [None, None]
+        self._retry_at = [t_s, t_s]
         self._last: Estimate | None = None
         self.failed_bends = [0, 0]
 
@@ -131,7 +134,8 @@ class SensorEstimator:
             since = self._molten_since[j]
             if since is None:
                 since = self._molten_since[j] = t_s
-            out.append("soft" if t_s - since >= self._dwell[j] - 1e-9 else "transitioning")
+            ready = t_s - since >= self._dwell[j] - 1e-9 and t_s >= self._retry_at[j] - 1e-9
+            out.append("soft" if ready else "transitioning")
         return (out[0], out[1])
 
     def _soft_wait(self, t_s: float, stiffness: tuple[str, str]) -> tuple[float, float]:
@@ -143,7 +147,7 @@ class SensorEstimator:
             elif since is None:
                 out.append(self._dwell[j])
             else:
-                out.append(max(0.0, self._dwell[j] - (t_s - since)))
+                out.append(max(0.0, self._dwell[j] - (t_s - since), self._retry_at[j] - t_s))
         return (out[0], out[1])
 
     def _estimate(self, y: Measurement, belief: ThermalBelief) -> Estimate:
@@ -157,7 +161,8 @@ class SensorEstimator:
 
     def _check_bend(self, u: Command, y: Measurement) -> None:
         """A bend asked of soft segments that did not move the measured curvatures: those
-        segments are not molten yet (their dwell restarts, longer)."""
+        segments are not molten yet (tried again ``retry_s`` later; both segments' dwell of the
+        next melt grows to what this one needed)."""
         last = self._last
         if last is None:
             return
@@ -173,13 +178,15 @@ class SensorEstimator:
         measured = np.asarray(y.q, dtype=float)[3:] - np.asarray(last.q, dtype=float)[3:]
         o = self.options
         for j in (0, 1):
+            since = self._molten_since[j]
             if (last.stiffness[j] != "soft" or abs(predicted[j]) < o.probe_min_per_m
-                    or self.failed_bends[j] >= o.max_failed_bends):
+                    or since is None or y.t_s - since > o.max_dwell_s + 1e-9):
                 continue
             if abs(measured[j]) < o.probe_ratio * abs(predicted[j]):
                 self.failed_bends[j] += 1
-                self._dwell[j] = min(self._dwell[j] + o.dwell_step_s, o.max_dwell_s)
-                self._molten_since[j] = y.t_s
+                self._retry_at[j] = y.t_s + o.retry_s
+                learnt = min(y.t_s - since + o.retry_s, o.max_dwell_s)
+                self._dwell = [max(d, learnt) for d in self._dwell]
 
     def reset(self, task: Task, y0: Measurement) -> Estimate:
         """Start a new task from the first reading (taken at room temperature).
