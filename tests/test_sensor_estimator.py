@@ -114,3 +114,28 @@ def test_the_estimator_needs_thermistors(robot):
         SensorOptions(probe_ratio=2.0)
     with pytest.raises(InputError, match="sensor option retry_s"):
         SensorOptions(retry_s=-1.0)
+
+
+#: How long a warm hold is watched (s): past the warm set-point's settling.
+WARM_WATCH_S = 100.0
+
+
+def test_a_segment_kept_warm_is_estimated_rigid_throughout(robot):
+    """The MPC keeps an anchor warm, 2 K below its solidus, and bends the other against it only
+    while the estimator calls it rigid: on a true robot that heats faster than the model
+    (sampled robot 2), the estimate stays rigid all the while, as the truth does."""
+    from twosr_mpc.config.variation import sample_robot
+    from twosr_mpc.estimators import default_estimator
+    from twosr_mpc.plants.thermal import ThermalPlant
+
+    task = find_case("paper-1", robot)
+    plant = ThermalPlant(sample_robot(robot, 2))
+    y = plant.reset(task.start_q)
+    est = default_estimator(robot, y)
+    est.reset(task, y)
+    u = Command((0, 0), np.zeros(5), warm=(True, True))
+    for _ in range(int(WARM_WATCH_S / plant.dt_s)):
+        y = plant.make_step(u)
+        x = est.make_step(u, y)
+        assert x.stiffness == ("rigid", "rigid") == plant.stiffness
+    assert np.all(plant.thermal.measured_c > robot.thermal.warm_setpoint_c - 1.0)
