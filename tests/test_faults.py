@@ -129,6 +129,40 @@ def test_watchdog_ignores_waiting_and_needs_progress_while_moving():
     assert trips.index(True) == 50  # one window (1 s) of no progress
 
 
+def test_watchdog_starts_a_window_for_each_motion_goal():
+    """A hybrid plan's single bend takes one curvature away from the task's target (the error to
+    the target grows), then a Case-3 bend takes both to it: measured to each motion's own goal,
+    with a new window per goal, neither trips the watchdog; the same errors measured to one goal
+    did (nominal uniform-007 ended "stalled" 0.12 s into its Case-3 bend)."""
+    single = [5.0 + 0.05 * k for k in range(40)]   # 0.8 s away from the target ...
+    joint = [7.0 - 0.01 * k for k in range(20)]    # ... then 0.4 s towards it
+    one = ProgressWatchdog(WatchdogOptions(window_s=1.0, min_drop=0.1))
+    assert any(one.update(0.02, e, moving=True) for e in single + joint)
+    dog = ProgressWatchdog(WatchdogOptions(window_s=1.0, min_drop=0.1))
+    mid = [4.0 - 0.05 * k for k in range(40)]      # the single bend's error to its own goal
+    assert not any(dog.update(0.02, e, moving=True, phase="single") for e in mid)
+    assert not any(dog.update(0.02, e, moving=True, phase="joint") for e in joint)
+    # a goal that gets no nearer still trips it, one window after it was set
+    trips = [dog.update(0.02, 3.0, moving=True, phase="stuck") for _ in range(60)]
+    assert trips.index(True) == 50
+
+
+def test_the_loop_measures_progress_to_the_goal_a_command_names(robot):
+    from twosr_mpc.loop.interfaces import Command
+    from twosr_mpc.loop.simulator import _motion_goal
+    from twosr_mpc.loop.watchdog import MOTION_GOAL
+
+    q = np.array([0.2, 0.3, 0.1, 5.0, -3.0])
+    target = np.array([0.25, 0.3, 0.0, 20.0, 10.0])
+    goal, key = _motion_goal(Command((1, 0), np.zeros(5)), q, target)
+    assert key is None and goal is target
+    named = Command((1, 0), np.zeros(5),
+                    info={MOTION_GOAL: np.array([np.nan, np.nan, np.nan, 12.3456, np.nan])})
+    goal, key = _motion_goal(named, q, target)
+    assert goal.tolist() == [0.2, 0.3, 0.1, 12.3456, -3.0]  # no error where it does not aim
+    assert key == (None, None, None, 12.346, None)
+
+
 @pytest.mark.parametrize(("kwargs", "match"), [
     ({"window_s": 0.0}, "window_s"),
     ({"min_drop": 1.0}, "min_drop must be in"),

@@ -271,6 +271,30 @@ def test_on_a_robot_unlike_its_model_the_mpc_keeps_one_heating_cycle_per_segment
     assert res.task_time_s < SAMPLED_ROBOT_3_PAPER_4_S
 
 
+def test_a_bend_names_its_goal_for_the_watchdog(robot):
+    """A hybrid plan's single bend aims at the curvature difference, not at the task's target:
+    the command names that goal (the curvature it aims at, NaN elsewhere) for the loop's
+    progress watchdog; at rest it names none."""
+    from twosr_mpc.loop.interfaces import Estimate
+    from twosr_mpc.loop.watchdog import MOTION_GOAL
+
+    planner = MPCPlanner(robot)
+    task = Task.from_arrays("hybrid", [0.25, 0.25, 0.0, -10.0, 20.0],
+                            [0.25, 0.25, 0.0, -30.0, -25.0], robot)
+    planner.reset(task)
+    planner._plan = _kinds_plan(0, hybrid=0)
+    q = np.asarray(task.start_q, dtype=float)
+    v, goal = planner._move(q, Estimate(50.0, q, ("soft", "rigid")), (True, True), False)
+    assert np.isnan(goal[[0, 1, 2, 4]]).all()
+    # the single bend ends where kappa_0 - kappa_1 is the target's -30 - (-25) = -5
+    assert goal[3] == pytest.approx(20.0 - 5.0)
+    assert v[0] != 0.0
+    v, goal = planner._move(q, Estimate(50.0, q, ("transitioning", "rigid")), (True, True),
+                            False)
+    assert goal is None and not v.any()
+    assert MOTION_GOAL == "motion_goal"
+
+
 def test_a_soft_request_is_never_taken_back_and_a_warm_one_stays_warm(robot):
     """Once asked to melt a segment is not kept warm again (two more switches); one kept warm
     stays warm while the plan still runs its cycle later, and while the body drives first."""

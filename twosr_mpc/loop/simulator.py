@@ -26,9 +26,9 @@ from twosr_mpc.config.tasks import Task, error_vector, task_error
 from twosr_mpc.config.variation import variation_values
 from twosr_mpc.errors import require_number
 from twosr_mpc.estimators import default_estimator
-from twosr_mpc.loop.interfaces import Controller, Estimate, Estimator, Plant
+from twosr_mpc.loop.interfaces import Command, Controller, Estimate, Estimator, Plant
 from twosr_mpc.loop.result import RunResult
-from twosr_mpc.loop.watchdog import ProgressWatchdog, WatchdogOptions
+from twosr_mpc.loop.watchdog import MOTION_GOAL, ProgressWatchdog, WatchdogOptions
 from twosr_mpc.model.modes import motion_mode
 from twosr_mpc.model.wheels import wheel_functions
 
@@ -43,6 +43,9 @@ MAX_TIME_S = 86400.0
 #: The simulated time limit of one task when none is given (s): that of ``twosr-mpc solve`` and
 #: of every bench run.
 DEFAULT_MAX_TIME_S = 3600.0
+#: A motion goal is told from the next by its coordinates rounded to this many digits (m, rad,
+#: 1/m): a Case-3 goal, computed from the kept curvature difference, drifts by far less.
+_GOAL_DIGITS = 3
 
 
 def _commanded_peak(robot: Robot, x: Estimate, v: np.ndarray) -> float:
@@ -56,6 +59,23 @@ def _commanded_peak(robot: Robot, x: Estimate, v: np.ndarray) -> float:
         return 0.0
     omega = np.asarray(wheel_functions(robot)(x.q, mode)) @ allowed
     return float(np.max(np.abs(omega))) if np.all(np.isfinite(omega)) else 0.0
+
+
+def _motion_goal(u: Command, q: np.ndarray, target: np.ndarray
+                 ) -> tuple[np.ndarray, tuple | None]:
+    """What the watchdog measures progress to: the goal the command names
+    (``info[MOTION_GOAL]``, its NaN coordinates taken from ``q``: no error there) and a key of
+    it, or the task's target and None."""
+    named = u.info.get(MOTION_GOAL)
+    if named is None:
+        return target, None
+    goal = np.asarray(named, dtype=float)
+    if goal.shape != (5,):
+        return target, None
+    aimed = np.isfinite(goal)
+    key = tuple(round(float(g), _GOAL_DIGITS) if a else None
+                for g, a in zip(goal, aimed, strict=True))
+    return np.where(aimed, goal, q), key
 
 
 def _weighted_error(robot: Robot, q: np.ndarray, target: np.ndarray) -> float:
@@ -128,7 +148,8 @@ def run(controller: Controller, task: Task, plant: Plant,
             dog.options.moving_fraction * controller.robot.motors.max_wheel_speed_rad_s)
         y = plant.make_step(u)
         x = estimator.make_step(u, y)
-        stalled = dog.update(plant.dt_s, _weighted_error(robot, y.q, target), moving)
+        goal, phase = _motion_goal(u, y.q, target)
+        stalled = dog.update(plant.dt_s, _weighted_error(robot, y.q, goal), moving, phase)
         saturated += int(plant.saturated)
         vs.append(plant.last_v)
         omegas.append(plant.last_omega)

@@ -7,6 +7,13 @@ are commanded to turn: if over ``window_s`` seconds of such commanded motion the
 has not dropped by ``min_drop`` of its value, the run ends with the status ``"stalled"``. Time
 spent waiting (wheels at rest, e.g. for a segment to melt) does not count, so thermal
 transitions never trip it.
+
+The error is the task's unless the controller names the goal of its present motion
+(``Command.info["motion_goal"]``, :data:`MOTION_GOAL`): then it is the error to that goal, over
+the coordinates it aims at, and a new goal starts a new window. A motion may rightly move away
+from the task's target for a while: the single bend of a hybrid plan takes one curvature away
+from its target so that the two differ as the target's do, before a Case-3 bend takes both to
+it.
 """
 
 from __future__ import annotations
@@ -16,7 +23,11 @@ from dataclasses import dataclass
 
 from twosr_mpc.errors import InputError, require_number
 
-__all__ = ["WatchdogOptions", "ProgressWatchdog"]
+__all__ = ["WatchdogOptions", "ProgressWatchdog", "MOTION_GOAL"]
+
+#: The key of ``Command.info`` under which a controller names the goal of its present motion: a
+#: configuration (5 values) with NaN for the coordinates it does not aim at.
+MOTION_GOAL = "motion_goal"
 
 
 @dataclass(frozen=True)
@@ -57,8 +68,9 @@ class ProgressWatchdog:
         """Forget the motion time and the window's starting error (a new task)."""
         self._moving_s = 0.0
         self._error_at_start: float | None = None
+        self._phase: object = None
 
-    def update(self, dt_s: float, error: float, moving: bool) -> bool:
+    def update(self, dt_s: float, error: float, moving: bool, phase: object = None) -> bool:
         """Account one step of ``dt_s`` that ended with weighted ``error``; True when stalled.
 
         Parameters
@@ -66,12 +78,17 @@ class ProgressWatchdog:
         dt_s : float
             The step's length (s).
         error : float
-            The weighted task error after the step (any norm, the same every step).
+            The weighted error after the step (any norm, the same every step of a phase).
         moving : bool
             Whether the wheels were commanded to turn during the step.
+        phase : hashable, optional
+            What the error is measured to (e.g. the motion's goal); a moving step of another
+            phase than the last starts a new window.
         """
         if not moving:
             return False
+        if phase != self._phase:
+            self._phase, self._error_at_start = phase, None
         if self._error_at_start is None:
             self._error_at_start, self._moving_s = error, 0.0
             return False

@@ -58,6 +58,7 @@ from twosr_mpc.controllers.mpc.schedule import (
 )
 from twosr_mpc.errors import InputError, require_number
 from twosr_mpc.loop.interfaces import Command, Estimate
+from twosr_mpc.loop.watchdog import MOTION_GOAL
 from twosr_mpc.model.collision import self_collision
 from twosr_mpc.model.kinematics import get_kinematics
 from twosr_mpc.model.modes import RIGID, RIGID_COLUMNS, curvature_limit
@@ -529,25 +530,31 @@ class MPCPlanner:
         return ()
 
     def _move(self, q: np.ndarray, y: Estimate, needs_bend: tuple[bool, bool],
-              needs_drive: bool) -> np.ndarray:
+              needs_drive: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """The input of the step and the goal of the motion (a configuration with NaN for the
+        coordinates it does not aim at; None at rest), which the loop's progress watchdog
+        measures the motion by: a hybrid plan's single bend takes a curvature away from the
+        task's target."""
         assert self._task is not None
         target = self._task.target_q
         s0, s1 = y.stiffness
         if s0 == "rigid" and s1 == "rigid" and needs_drive:
+            pose = np.r_[target[:3], np.nan, np.nan]
             if self.options.min_time_drive:
                 radius = self._goal_radius(("position_m", "orientation_rad"))
                 drive = self.drive.plan(y.t_s, q, target, radius, self._omega,
                                         self.motion.options.shift)
                 if drive is not None:
                     self._motion_plan = None
-                    return drive.v_at(0.0)
-            return self._motion(y, q, np.r_[target[:3], q[3:]], RIGID_COLUMNS, RIGID)
+                    return drive.v_at(0.0), pose
+            return self._motion(y, q, np.r_[target[:3], q[3:]], RIGID_COLUMNS, RIGID), pose
         self.drive.reset()
         bending = self._bending(y, needs_bend)
         if len(bending) == 2:
             goal = self._joint_target(q)
             if goal is not None:
-                return self._motion(y, q, goal, (0, 1), (1, 1))
+                return (self._motion(y, q, goal, (0, 1), (1, 1)),
+                        np.r_[np.nan, np.nan, np.nan, goal[3:]])
         elif bending:
             j = bending[0]
             mode = (1, 0) if j == 0 else (0, 1)
@@ -558,9 +565,11 @@ class MPCPlanner:
                 mid = self._hybrid_goal(q, j)
                 if mid is not None:
                     goal = mid
-            return self._motion(y, q, goal, (j,), mode)
+            aimed = np.full(5, np.nan)
+            aimed[3 + j] = goal[3 + j]
+            return self._motion(y, q, goal, (j,), mode), aimed
         self._motion_plan = None
-        return np.zeros(5)
+        return np.zeros(5), None
 
     def _replan(self, x: Estimate, q: np.ndarray, needs_bend: tuple[bool, bool],
                 needs_drive: bool, key: tuple) -> str:
@@ -690,7 +699,7 @@ class MPCPlanner:
             return Command(u.sigma, u.v, u.status, {"planner_status": "greedy"})
         self._warm = self._keep_warm(x, q, heater, needs_bend, needs_drive)
         self._heater = (heater[0], heater[1])
-        v = self._move(q, x, needs_bend, needs_drive)
+        v, goal = self._move(q, x, needs_bend, needs_drive)
         if not np.all(np.isfinite(v)):
             v = np.zeros(5)
         # the wheel speeds this asks for (what the motors will be turning at the next step)
@@ -698,4 +707,7 @@ class MPCPlanner:
                                           (1, 0) if v[0] else (0, 1))
         omega = np.asarray(self._V(q, mode)) @ v
         self._omega = omega if np.all(np.isfinite(omega)) else np.zeros(4)
-        return Command(self._heater, v, info={"planner_status": status}, warm=self._warm)
+        info: dict = {"planner_status": status}
+        if goal is not None:
+            info[MOTION_GOAL] = goal
+        return Command(self._heater, v, info=info, warm=self._warm)
