@@ -703,10 +703,13 @@ class MPCPlanner:
         if not np.all(np.isfinite(v)):
             v = np.zeros(5)
         # the wheel speeds this asks for (what the motors will be turning at the next step)
-        mode = RIGID if v[2:].any() else ((1, 1) if v[0] and v[1] else
-                                          (1, 0) if v[0] else (0, 1))
-        omega = np.asarray(self._V(q, mode)) @ v
-        self._omega = omega if np.all(np.isfinite(omega)) else np.zeros(4)
+        if v.any():
+            mode = RIGID if v[2:].any() else ((1, 1) if v[0] and v[1] else
+                                              (1, 0) if v[0] else (0, 1))
+            omega = np.asarray(self._V(q, mode)) @ v
+            self._omega = omega if np.all(np.isfinite(omega)) else np.zeros(4)
+        else:  # at rest (most steps: the segments heat or cool)
+            self._omega = np.zeros(4)
         info: dict = {"planner_status": status}
         if goal is not None:
             info[MOTION_GOAL] = goal
