@@ -100,6 +100,28 @@ def _over(row: Row) -> bool:
     return total is not None and int(total) > 2 * HEATER_SWITCHES_PER_SEGMENT
 
 
+def _pairs(rows: list[Row]) -> list[tuple[Row, Row | None, Row | None]]:
+    """Per (true robot, task, ...): the MPC's row, the oracle's on the same robot and task, and
+    the faster greedy's (None where it did not run)."""
+    oracle = {(r["task"], r["variation"]): r for r in rows
+              if r["planner"] == "mpc" and r.get("oracle")}
+    out = []
+    for by_planner in pair_runs(r for r in rows if not r.get("oracle")).values():
+        m = by_planner.get("mpc")
+        if m is not None:
+            out.append((m, oracle.get((m["task"], m["variation"])),
+                        baseline_row(by_planner, FASTER_GREEDY)))
+    return out
+
+
+def _reached(row: Row | None) -> bool:
+    return row is not None and bool(row["success"])
+
+
+def _ratio(a: Row, b: Row) -> float:
+    return float(a["task_time_s"]) / float(b["task_time_s"])
+
+
 def _no_slower(mpc: Row, baseline: Row) -> bool:
     return bool(mpc["success"]) and (
         float(mpc["task_time_s"]) <= float(baseline["task_time_s"]) + SLOWER_SLACK_S)
@@ -109,20 +131,11 @@ def true_robot_figures(rows: Iterable[Row]) -> TrueRobotFigures:
     """The figures of a sweep's rows (:func:`twosr_mpc.analysis.bench.read_rows`)."""
     rows = list(rows)
     mpc = [r for r in rows if r["planner"] == "mpc" and not r.get("oracle")]
-    oracle = {(r["task"], r["variation"]): r for r in rows
-              if r["planner"] == "mpc" and r.get("oracle")}
-    ratios = []
-    for r in mpc:
-        o = oracle.get((r["task"], r["variation"]))
-        if r["success"] and o is not None and o["success"]:
-            ratios.append(float(r["task_time_s"]) / float(o["task_time_s"]))
-    no_slower = paired = 0
-    for by_planner in pair_runs(r for r in rows if not r.get("oracle")).values():
-        m, g = by_planner.get("mpc"), baseline_row(by_planner, FASTER_GREEDY)
-        if m is None or g is None or not g["success"]:
-            continue
-        paired += 1
-        no_slower += int(_no_slower(m, g))
+    pairs = _pairs(rows)
+    ratios = [_ratio(m, o) for m, o, _ in pairs if o is not None and _reached(m) and _reached(o)]
+    with_greedy = [(m, g) for m, _, g in pairs if g is not None and _reached(g)]
+    paired = len(with_greedy)
+    no_slower = sum(int(_no_slower(m, g)) for m, g in with_greedy)
     failed = tuple(
         f"{r['task']} {r['planner']}{' oracle' if r.get('oracle') else ''} robot "
         f"{r['variation']} ({r['status']})" for r in rows if not r["success"])
@@ -173,18 +186,10 @@ def per_robot_table(rows: Iterable[Row], robot: Robot) -> str:
            "| MPC / oracle, median (max) | MPC / faster greedy, median (max) | tasks |",
            "|---|---|---|---|---|---|---|---|---|---|"]
     for v in sorted({r["variation"] for r in rows if r.get("variation") is not None}):
-        mine = [r for r in rows if r.get("variation") == v]
-        oracle = {r["task"]: r for r in mine if r["planner"] == "mpc" and r.get("oracle")}
-        vs_oracle, vs_greedy = [], []
-        for by_planner in pair_runs(r for r in mine if not r.get("oracle")).values():
-            m, g = by_planner.get("mpc"), baseline_row(by_planner, FASTER_GREEDY)
-            if m is None or not m["success"]:
-                continue
-            o = oracle.get(m["task"])
-            if o is not None and o["success"]:
-                vs_oracle.append(float(m["task_time_s"]) / float(o["task_time_s"]))
-            if g is not None and g["success"]:
-                vs_greedy.append(float(m["task_time_s"]) / float(g["task_time_s"]))
+        pairs = [(m, o, g) for m, o, g in _pairs([r for r in rows if r.get("variation") == v])
+                 if _reached(m)]
+        vs_oracle = [_ratio(m, o) for m, o, _ in pairs if o is not None and _reached(o)]
+        vs_greedy = [_ratio(m, g) for m, _, g in pairs if g is not None and _reached(g)]
         if not vs_oracle:
             continue
         x = variation_values(sample_robot(robot, int(v)), robot)
