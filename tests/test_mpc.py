@@ -255,6 +255,69 @@ def test_an_anchor_is_kept_warm_below_the_solidus_until_it_is_free(
     assert heater == [1, 1]
 
 
+def test_a_segment_free_to_melt_is_heated_at_once(robot):
+    """Sampled robot 0, uniform-003: the plan heated segment 1 to be molten just as segment 0,
+    its anchor, turned rigid; the robot melted it 0.36 s later, and a segment held molten for
+    only a few seconds solidifies up to 0.4 s slower (the heater's overshoot has not settled).
+    Greedy, which heats it at once, was 0.7 s faster. A solid segment the plan still bends and
+    heats later, and that anchors nothing any more, is now heated at once."""
+    from twosr_mpc.controllers.mpc.schedule import Cycle, Schedule
+    from twosr_mpc.loop.interfaces import Estimate
+
+    planner = MPCPlanner(robot)
+    planner.reset(_short_task(robot))
+    later = Cycle(heat_on_s=80.0, bend_at_s=130.0, bend_s=2.0, heat_off_s=132.0)
+    first = Cycle(heat_on_s=0.0, bend_at_s=60.0, bend_s=2.0, heat_off_s=62.0)
+
+    def plan(cycles0: tuple, drive_before: bool = False) -> Schedule:
+        return Schedule((cycles0, (later,)), (tuple(False for _ in cycles0), (drive_before,)),
+                        60.0, 5.0 if drive_before else 0.0, 200.0, 200.0, "optimal")
+
+    planner._plan, planner._t_plan = plan(()), 0.0
+    q = np.array([0.25, 0.25, 0.0, 15.0, 0.0])
+    x = Estimate(50.0, q, ("transitioning", "rigid"))  # segment 0 bent, solidifying
+    planner._x, planner._heater = x, (0, 0)
+    assert planner._plan.heater(50.0) == (0, 0)
+    assert planner._heaters(x, q, (False, True), False) == [0, 1]
+    # segment 0 still to bend first: segment 1 anchors it and waits for its planned time
+    planner._plan = plan((first,))
+    x = Estimate(50.0, q, ("soft", "rigid"))
+    planner._x, planner._heater = x, (1, 0)
+    assert planner._heaters(x, q, (True, True), False) == [1, 0]
+    # the body still drives before segment 1's cycle: it stays solid too
+    planner._plan = plan((), drive_before=True)
+    x = Estimate(50.0, q, ("rigid", "rigid"))
+    planner._x, planner._heater = x, (0, 0)
+    assert planner._heaters(x, q, (False, True), True) == [0, 0]
+
+
+def test_a_bend_the_alloy_refused_is_asked_again_every_step(robot):
+    """The estimator calls a segment soft after its dwell; when the bend asked of it moves
+    nothing it calls it transitioning again for a retry period. Sampled robot 3's segment ends
+    melted 10 s after its thermistor: the MPC asked for the bend once a second and started it
+    up to 0.9 s after the alloy let it; greedy, which keeps its chosen mode while a segment
+    transitions, asks every step. The MPC now keeps a segment it was told is soft, with its
+    heater on, soft until the heater goes off or the segment is rigid."""
+    from twosr_mpc.loop.interfaces import Estimate
+
+    planner = MPCPlanner(robot)
+    planner.reset(_short_task(robot))
+    q = np.array([0.25, 0.25, 0.0, 0.0, 0.0])
+    planner._heater = (1, 0)
+    # never called soft in this melt: transitioning stays transitioning
+    x = Estimate(80.0, q, ("transitioning", "rigid"))
+    assert planner._acting(x) is x
+    assert planner._acting(Estimate(85.0, q, ("soft", "rigid"))).stiffness == ("soft", "rigid")
+    acting = planner._acting(Estimate(85.02, q, ("transitioning", "rigid")))
+    assert acting.stiffness == ("soft", "rigid") and acting.t_s == 85.02
+    planner._heater = (0, 0)  # the bend done, heater off: the estimator's word again
+    x = Estimate(86.0, q, ("transitioning", "rigid"))
+    assert planner._acting(x) is x
+    planner._heater = (1, 0)  # a new melt starts from nothing
+    assert planner._acting(Estimate(300.0, q, ("transitioning", "rigid"))).stiffness == (
+        "transitioning", "rigid")
+
+
 @pytest.mark.closed_loop
 def test_on_a_robot_unlike_its_model_the_mpc_keeps_one_heating_cycle_per_segment(robot):
     """Sampled true robot 3 (room 16.7 C, latent heat x 1.12, alloy x 0.88), paper-4: without

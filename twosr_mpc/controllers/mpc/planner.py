@@ -41,7 +41,7 @@ step); a non-finite input is never sent.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -214,6 +214,7 @@ class MPCPlanner:
         self._failing_since: float | None = None
         self._heater = (0, 0)
         self._warm = (False, False)
+        self._probing = [False, False]
         self._plan: Schedule | None = None
         self._t_plan = 0.0
         self._t_attempt = 0.0
@@ -593,12 +594,25 @@ class MPCPlanner:
             return "greedy"    # layer's (e.g. both molten with no Case-3 bend to do): fall back
         return "shifted" if self._plan is not None else "greedy"
 
-    def _heaters(self, x: Estimate, needs_bend: tuple[bool, bool]) -> list[int]:
-        """The heater requests of the plan now, a segment being bent kept hot, and the latch
-        (a heater switches only once its segment has settled: on until confidently molten, off
-        until confidently solid)."""
+    def _heaters(self, x: Estimate, q: np.ndarray, needs_bend: tuple[bool, bool],
+                 needs_drive: bool) -> list[int]:
+        """The heater requests of the plan now, a segment free to melt heated at once, a
+        segment being bent kept hot, and the latch (a heater switches only once its segment
+        has settled: on until confidently molten, off until confidently solid).
+
+        A solid segment the plan still bends, whose heater it turns on later, and which
+        anchors nothing any more (:meth:`_anchoring`) is heated now: the plan times it to be
+        molten just as its bend may start, and the robot's melt may be later than predicted;
+        held molten longer it costs a few joules, and its alloy solidifies no slower after
+        the bend (the heater's overshoot has settled)."""
         assert self._plan is not None
-        heater = list(self._plan.heater(x.t_s - self._t_plan))
+        plan = self._plan
+        heater = list(plan.heater(x.t_s - self._t_plan))
+        anchor = self._anchoring(q, needs_bend, needs_drive)
+        for s in (0, 1):
+            if (not heater[s] and plan.cycle[s] and needs_bend[s] and not anchor[s]
+                    and x.stiffness[s] == "rigid"):
+                heater[s] = 1
         for j in self._bending(x, needs_bend):  # a segment being bent keeps its heat until done
             heater[j] = 1
         heat, cool = self._latched("soft"), self._latched("rigid")
@@ -655,6 +669,28 @@ class MPCPlanner:
                 warm[s] = True
         return (warm[0], warm[1])
 
+    def _acting(self, x: Estimate) -> Estimate:
+        """The estimate the step plans and moves by: a segment the estimator called soft while
+        its heater was on, and then transitioning again because the bend asked of it moved
+        nothing (the estimator's retry,
+        :attr:`~twosr_mpc.estimators.sensor.SensorOptions.retry_s`), stays soft until its
+        heater goes off or it is rigid, as the greedy planners keep their chosen mode while a
+        segment transitions. The bend is asked for on every step, so it starts on the first
+        step the alloy lets it, not at the next retry, and the heater goes off as soon as the
+        bend is done; the robot moves only when the alloy is molten, and the estimator's own
+        checks (and the loop's watchdog) still see the segment transitioning."""
+        for j in (0, 1):
+            if x.stiffness[j] == "soft" and self._heater[j]:
+                self._probing[j] = True
+            elif x.stiffness[j] == "rigid" or not self._heater[j]:
+                self._probing[j] = False
+        if not any(p and s == "transitioning" for p, s in zip(self._probing, x.stiffness,
+                                                              strict=True)):
+            return x
+        s0, s1 = ("soft" if p and s == "transitioning" else s
+                  for p, s in zip(self._probing, x.stiffness, strict=True))
+        return replace(x, stiffness=(s0, s1))
+
     # -- the step ------------------------------------------------------------------------------
 
     def make_step(self, x: Estimate) -> Command:
@@ -675,6 +711,7 @@ class MPCPlanner:
         """
         if self._task is None:
             raise RuntimeError("MPCPlanner.make_step called before reset(task)")
+        x = self._acting(x)
         self._x = x
         q = np.asarray(x.q, dtype=float)
         needs_bend, needs_drive = self._needs(q, x.stiffness)
@@ -684,14 +721,14 @@ class MPCPlanner:
         status = self._replan(x, q, needs_bend, needs_drive, key) if due else (
             "mpc" if self._plan is not None else "greedy")
         if status != "greedy":
-            heater = self._heaters(x, needs_bend)
+            heater = self._heaters(x, q, needs_bend, needs_drive)
             # a heater would go off while its segment still needs bending (the plan's timeline
             # ran ahead of the robot): plan afresh from now before switching it off
             if not due and any(self._heater[j] and not heater[j] and needs_bend[j]
                                for j in (0, 1)):
                 status = self._replan(x, q, needs_bend, needs_drive, key)
                 if status != "greedy":
-                    heater = self._heaters(x, needs_bend)
+                    heater = self._heaters(x, q, needs_bend, needs_drive)
         if status == "greedy":
             u = self._greedy.make_step(x)
             self._heater = (int(u.sigma[0]), int(u.sigma[1]))
