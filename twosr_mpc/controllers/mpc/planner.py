@@ -29,6 +29,13 @@ Each control step (:meth:`MPCPlanner.make_step`):
    (``Command.warm``, the robot's ``warm_setpoint_c`` below the solidus) until it is free, then
    to melt: a robot that heats faster or melts later than its model never finds its anchor
    part-molten.
+5. **Heat a free segment at once**: a solid segment the plan still bends, and heats only
+   later, that anchors nothing any more is heated now (:meth:`MPCPlanner._heaters`), molten
+   before its bend may start rather than just in time.
+
+A segment the estimator called soft, then transitioning again because the bend asked of it
+moved nothing (its retry), stays soft for the step until its heater goes off
+(:meth:`MPCPlanner._acting`): the bend is asked for on every step, as greedy does.
 
 Fall-backs, recorded per step in ``Command.info["planner_status"]``: a schedule that fails or
 does not check -> the previous schedule, shifted to now (``"shifted"``); none, or every solve
