@@ -507,14 +507,21 @@ class MPCPlanner:
     def _motion(self, y: Estimate, q: np.ndarray, goal: np.ndarray,
                 columns: tuple[int, ...], mode: tuple[int, int]) -> np.ndarray:
         """The motion NLP's input: re-solved once per NLP step, its plan followed in between
-        (the NLP is discretised at ``motion.step_s``, by default the control period)."""
+        (the NLP is discretised at ``motion.step_s``, by default the control period), and its
+        first input kept while nothing it depends on changed (a bend the alloy does not yet
+        let move: the same configuration, goal and wheel speeds give the same problem)."""
         step = self.motion.options.step
         last = self._motion_plan
-        if last is not None and last[0] == (columns, mode) and y.t_s - last[1] < step - 1e-9:
-            return last[2].v
+        if last is not None and last[0] == (columns, mode):
+            if y.t_s - last[1] < step - 1e-9:
+                return last[2].v
+            if (np.array_equal(last[3], q) and np.array_equal(last[4], goal)
+                    and np.array_equal(last[5], self._omega)):
+                return last[2].v
         parts = (("position_m", "orientation_rad") if mode == RIGID else ("curvature_per_m",))
         plan = self.motion.plan(q, goal, columns, mode, self._omega, self._goal_radius(parts))
-        self._motion_plan = ((columns, mode), y.t_s, plan)
+        self._motion_plan = ((columns, mode), y.t_s, plan, q.copy(), np.array(goal, dtype=float),
+                             self._omega.copy())
         return plan.v
 
     def _bending(self, x: Estimate, needs_bend: tuple[bool, bool]) -> tuple[int, ...]:
