@@ -12,6 +12,7 @@ from twosr_mpc.config.suites import find_case
 from twosr_mpc.config.tasks import Task
 from twosr_mpc.controllers import MPCOptions, MPCPlanner
 from twosr_mpc.controllers.mpc.motion import MotionPlan
+from twosr_mpc.loop.interfaces import Command
 from twosr_mpc.loop.simulator import run
 from twosr_mpc.plants.thermal import PlantOptions, ThermalPlant
 from twosr_mpc.simulate import solve
@@ -289,6 +290,56 @@ def test_a_segment_free_to_melt_is_heated_at_once(robot):
     x = Estimate(50.0, q, ("rigid", "rigid"))
     planner._x, planner._heater = x, (0, 0)
     assert planner._heaters(x, q, (False, True), True) == [0, 0]
+
+
+#: How closely the MPC's prediction of a bend's coast (the curvature still travelled once the
+#: wheels are told to stop) must match the plant's, relative.
+COAST_REL_TOL = 0.15
+
+
+def test_a_bend_ends_where_the_segment_comes_to_rest(robot):
+    """The motors spin down at their acceleration limit, so a curvature moves on for a few
+    steps after a bend is told to stop: about 0.9 1/m from full speed, most of the tolerance.
+    The MPC judges a bend done by where the segment will come to rest (and then switches its
+    heater off), not by where it is: it used to stop a step or two late and lose 0.02-0.04 s to
+    greedy on one-segment tasks. Its prediction, from the last step's measured change, is
+    checked against the plant's own coast."""
+    from twosr_mpc.model.wheels import wheel_functions
+
+    planner = MPCPlanner(robot)
+    planner.reset(_short_task(robot))
+    v = np.array([0.0, 0.1, 0.0, 0.0, 0.0])  # LU 2 at about its wheels' limit: a Case-1 bend
+    omega = np.asarray(wheel_functions(robot)(np.zeros(5), (0, 1))) @ v
+
+    def coasts(steps: int) -> tuple[float, float]:
+        """Bend for ``steps`` from rest, then stop: the predicted and the plant's coast."""
+        plant = ThermalPlant(robot)
+        plant.reset(np.array([0.25, 0.25, 0.0, 0.0, 0.0]))
+        while plant.stiffness[1] != "soft":
+            y = plant.make_step(Command((0, 1), np.zeros(5)))
+        for _ in range(steps):
+            y_before, y = y, plant.make_step(Command((0, 1), v))
+        planner._v_sent, planner._q_prev, planner._omega = v, np.asarray(y_before.q), omega
+        predicted = planner._coast(np.asarray(y.q))
+        assert predicted[0] == 0.0
+        kappa_stop = float(y.q[4])
+        for _ in range(20):
+            y = plant.make_step(Command((0, 1), np.zeros(5)))
+        return float(predicted[1]), float(y.q[4]) - kappa_stop
+
+    assert not planner._coast(np.zeros(5)).any()  # no step seen yet
+    predicted, coast = coasts(10)  # at full speed
+    assert coast > 0.5
+    assert abs(predicted - coast) <= COAST_REL_TOL * coast
+    # just started (the wheels still speeding up): never more than the plant's, or the bend
+    # would stop short (after the estimator's retry a bend starts from rest at full command)
+    predicted, coast = coasts(2)
+    assert 0.0 <= predicted <= coast * (1 + COAST_REL_TOL)
+    # a bend asked of a segment the alloy does not yet let move: nothing turns, nothing coasts
+    planner._q_prev = np.array([0.25, 0.25, 0.0, 0.0, 0.0])
+    assert not planner._coast(planner._q_prev).any()
+    planner._v_sent = np.zeros(5)  # at rest nothing coasts
+    assert not planner._coast(np.array([0.25, 0.25, 0.0, 0.0, 1.0])).any()
 
 
 def test_a_bend_the_alloy_refused_is_asked_again_every_step(robot):

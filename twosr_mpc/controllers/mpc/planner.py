@@ -233,6 +233,8 @@ class MPCPlanner:
         self.drive.reset()
         self._motion_plan: tuple | None = None
         self._omega = np.zeros(4)
+        self._v_sent = np.zeros(5)
+        self._q_prev: np.ndarray | None = None
         self._greedy.reset(task)
         self.schedules: list[tuple[float, Schedule]] = []
 
@@ -253,11 +255,36 @@ class MPCPlanner:
         tol = self._task.tol(self.robot)
         opt = self.options
         e = self._errors(q)
-        bend = tuple(bool(abs(e[3 + j]) > tol.curvature_per_m * (
-            opt.curvature_margin if stiffness[j] == "soft" else 1.0)) for j in (0, 1))
+        rest = e[3:] - self._coast(q)
+        bend = tuple(bool(abs(rest[j] if stiffness[j] == "soft" else e[3 + j])
+                          > tol.curvature_per_m * (opt.curvature_margin
+                                                   if stiffness[j] == "soft" else 1.0))
+                     for j in (0, 1))
         drive = bool(math.hypot(e[0], e[1]) > opt.pose_margin * tol.position_m
                      or abs(e[2]) > opt.pose_margin * tol.orientation_rad)
         return bend, drive  # type: ignore[return-value]
+
+    def _coast(self, q: np.ndarray) -> np.ndarray:
+        """How far each curvature still moves if the wheels are stopped now (1/m). The motors
+        spin down at their acceleration limit, ``n`` control steps from the speed they turn at,
+        and the curvatures move on by ``(n - 1) / 2`` steps' worth of the last step's change
+        (the plant's rate-limited allocation). The speed is the measured one: the last step's
+        measured change of the curvatures over the change the last command asked for, times
+        the wheel speeds it asked for (a bend asked of a segment the alloy does not yet let
+        move turns no wheel, and one just started turns them slower than asked)."""
+        v, prev = self._v_sent, self._q_prev
+        if prev is None or not v[:2].any():
+            return np.zeros(2)
+        mode = (1, 1) if v[0] and v[1] else (1, 0) if v[0] else (0, 1)
+        asked = (self._kin.jacobian(prev, mode) @ v)[3:] * self.dt_s
+        moved = q[3:] - prev[3:]
+        if not (np.all(np.isfinite(asked)) and np.all(np.isfinite(moved))):
+            return np.zeros(2)
+        scale = max((min(abs(m / a), 1.0) for m, a in zip(moved, asked, strict=True)
+                     if abs(a) > 1e-12), default=0.0)
+        step = self.robot.motors.max_wheel_accel_rad_s2 * self.dt_s
+        n = math.ceil(scale * float(np.max(np.abs(self._omega))) / step - 0.01)
+        return moved * max(n - 1, 0) / 2.0
 
     def _bend_time_s(self, q: np.ndarray, j: int, kappa_goal: float | None = None) -> float:
         """Seconds to bend segment j to its target (or to ``kappa_goal``) by its own LU
@@ -747,6 +774,7 @@ class MPCPlanner:
             u = self._greedy.make_step(x)
             self._heater = (int(u.sigma[0]), int(u.sigma[1]))
             self._warm = (False, False)
+            self._v_sent, self._q_prev = np.zeros(5), q  # its bends end by greedy's own rule
             return Command(u.sigma, u.v, u.status, {"planner_status": "greedy"})
         self._warm = self._keep_warm(x, q, heater, needs_bend, needs_drive)
         self._heater = (heater[0], heater[1])
@@ -761,6 +789,7 @@ class MPCPlanner:
             self._omega = omega if np.all(np.isfinite(omega)) else np.zeros(4)
         else:  # at rest (most steps: the segments heat or cool)
             self._omega = np.zeros(4)
+        self._v_sent, self._q_prev = v, q
         info: dict = {"planner_status": status}
         if goal is not None:
             info[MOTION_GOAL] = goal
