@@ -342,6 +342,27 @@ def test_a_bend_ends_where_the_segment_comes_to_rest(robot):
     assert not planner._coast(np.array([0.25, 0.25, 0.0, 0.0, 1.0])).any()
 
 
+@pytest.mark.parametrize(("kappa", "coast", "done"), [
+    (13.0, 0.0, False),   # at rest 2 1/m short: bend on
+    (14.5, 0.0, True),    # at rest within the margin (0.9 of the 1 1/m tolerance): done
+    (13.0, 1.7, True),    # will rest 0.3 short, inside the goal ball (0.4): done now
+    (13.0, 1.4, False),   # will rest 0.6 short: within the margin, but short of the ball
+    (14.5, 1.2, True),    # will rest 0.7 past the target, within the margin: done
+    (14.5, 2.0, False),   # ... 1.5 past, beyond the margin: it must come back
+])
+def test_a_bend_under_way_is_judged_where_it_will_rest(robot, kappa, coast, done, monkeypatch):
+    """A segment being bent is done once its predicted rest is within the motion's goal ball,
+    or past the target but within the margin (moving on only takes it further); at rest,
+    within the margin."""
+    planner = MPCPlanner(robot)
+    planner.reset(_short_task(robot))  # target curvatures (15, 0), tolerance 1 1/m
+    monkeypatch.setattr(planner, "_coast", lambda q: np.array([coast, 0.0]))
+    q = np.array([0.26, 0.25, 0.1, kappa, 0.0])
+    (bend0, bend1), _ = planner._needs(q, ("soft", "rigid"))
+    assert bend0 is (not done)
+    assert bend1 is False
+
+
 def test_a_bend_the_alloy_refused_is_asked_again_every_step(robot):
     """The estimator calls a segment soft after its dwell; when the bend asked of it moves
     nothing it calls it transitioning again for a retry period. Sampled robot 3's segment ends

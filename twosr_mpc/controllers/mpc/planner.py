@@ -247,22 +247,34 @@ class MPCPlanner:
     def _needs(self, q: np.ndarray, stiffness: tuple[str, str]) -> tuple[tuple[bool, bool], bool]:
         """Which segments still need bending, and whether the pose still needs driving.
 
-        A soft segment is done within ``curvature_margin`` of the tolerance; a segment that is
-        not soft cannot change its curvature, so an error within the tolerance itself is final
-        for it (a heating cycle of some 190 s is never spent on an error that already passes).
+        A soft segment at rest is done within ``curvature_margin`` of the tolerance. One being
+        bent is judged where it will come to rest if its wheels are stopped now
+        (:meth:`_coast`): done once that is within the motion's goal ball (``goal_radius``
+        of the tolerance, where the motion aims), or past the target but within the margin.
+        A segment that is not soft cannot change its curvature, so an error within the
+        tolerance itself is final for it (a heating cycle of some 190 s is never spent on an
+        error that already passes).
         """
         assert self._task is not None
         tol = self._task.tol(self.robot)
         opt = self.options
         e = self._errors(q)
-        rest = e[3:] - self._coast(q)
-        bend = tuple(bool(abs(rest[j] if stiffness[j] == "soft" else e[3 + j])
-                          > tol.curvature_per_m * (opt.curvature_margin
-                                                   if stiffness[j] == "soft" else 1.0))
-                     for j in (0, 1))
+        coast = self._coast(q)
+        bend = []
+        for j in (0, 1):
+            err = e[3 + j]
+            if stiffness[j] != "soft":
+                bend.append(bool(abs(err) > tol.curvature_per_m))
+            elif coast[j] == 0.0:
+                bend.append(bool(abs(err) > tol.curvature_per_m * opt.curvature_margin))
+            else:
+                rest = err - coast[j]
+                past = rest * err < 0.0  # it will come to rest beyond the target
+                limit = opt.curvature_margin if past else opt.goal_radius
+                bend.append(bool(abs(rest) > tol.curvature_per_m * limit))
         drive = bool(math.hypot(e[0], e[1]) > opt.pose_margin * tol.position_m
                      or abs(e[2]) > opt.pose_margin * tol.orientation_rad)
-        return bend, drive  # type: ignore[return-value]
+        return (bend[0], bend[1]), drive
 
     def _coast(self, q: np.ndarray) -> np.ndarray:
         """How far each curvature still moves if the wheels are stopped now (1/m). The motors
