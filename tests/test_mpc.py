@@ -363,6 +363,25 @@ def test_a_bend_under_way_is_judged_where_it_will_rest(robot, kappa, coast, done
     assert bend1 is False
 
 
+@pytest.mark.parametrize(("kappa", "done"), [
+    ((12.86, -1.42), False),  # rests 1.40 and 0.68 short: one within the margin, bend both on
+    ((13.40, -0.90), True),   # rests 0.86 and 0.16 short: both within the margin, both done
+])
+def test_a_case_3_bend_ends_for_both_segments_together(robot, kappa, done, monkeypatch):
+    """Sampled robot 0, uniform-001: a Case-3 bend moves both curvatures alike, here with a
+    difference 0.72 1/m off the target's. Judged one by one, segment 1 was done while segment
+    0 was not: its heater went off, and segment 0 needed a bend of its own once segment 1 was
+    solid again (354 s against 219 s). It is done for both once both will rest within the
+    margin."""
+    planner = MPCPlanner(robot)
+    planner.reset(_short_task(robot))  # target curvatures (15, 0), tolerance 1 1/m
+    monkeypatch.setattr(planner, "_coast", lambda q: np.array([0.744, 0.744]))
+    planner._v_sent = np.array([0.1, 0.1, 0.0, 0.0, 0.0])
+    q = np.array([0.26, 0.25, 0.1, *kappa])
+    (bend0, bend1), _ = planner._needs(q, ("soft", "soft"))
+    assert bend0 is bend1 is (not done)
+
+
 def test_a_bend_the_alloy_refused_is_asked_again_every_step(robot):
     """The estimator calls a segment soft after its dwell; when the bend asked of it moves
     nothing it calls it transitioning again for a retry period. Sampled robot 3's segment ends

@@ -251,6 +251,9 @@ class MPCPlanner:
         bent is judged where it will come to rest if its wheels are stopped now
         (:meth:`_coast`): done once that is within the motion's goal ball (``goal_radius``
         of the tolerance, where the motion aims), or past the target but within the margin.
+        A Case-3 bend under way moves both curvatures alike (their difference stays what it
+        is, possibly more than the ball allows): it is done for both once both will rest
+        within the margin, and goes on for both until then.
         A segment that is not soft cannot change its curvature, so an error within the
         tolerance itself is final for it (a heating cycle of some 190 s is never spent on an
         error that already passes).
@@ -260,18 +263,27 @@ class MPCPlanner:
         opt = self.options
         e = self._errors(q)
         coast = self._coast(q)
-        bend = []
-        for j in (0, 1):
-            err = e[3 + j]
-            if stiffness[j] != "soft":
-                bend.append(bool(abs(err) > tol.curvature_per_m))
-            elif coast[j] == 0.0:
-                bend.append(bool(abs(err) > tol.curvature_per_m * opt.curvature_margin))
-            else:
-                rest = err - coast[j]
-                past = rest * err < 0.0  # it will come to rest beyond the target
-                limit = opt.curvature_margin if past else opt.goal_radius
-                bend.append(bool(abs(rest) > tol.curvature_per_m * limit))
+        margin = tol.curvature_per_m * opt.curvature_margin
+        if stiffness == ("soft", "soft") and self._v_sent[0] and self._v_sent[1]:
+            # a Case-3 bend under way moves both curvatures alike: it is done for both once
+            # both will rest within the margin, and goes on for both until then (stopped when
+            # only one will, the other would need a bend of its own, a whole cycle later)
+            rest = e[3:] - coast
+            more = bool(np.any(np.abs(rest) > margin))
+            bend = [more, more]
+        else:
+            bend = []
+            for j in (0, 1):
+                err = e[3 + j]
+                if stiffness[j] != "soft":
+                    bend.append(bool(abs(err) > tol.curvature_per_m))
+                elif coast[j] == 0.0:
+                    bend.append(bool(abs(err) > margin))
+                else:
+                    rest = err - coast[j]
+                    past = rest * err < 0.0  # it will come to rest beyond the target
+                    limit = margin if past else tol.curvature_per_m * opt.goal_radius
+                    bend.append(bool(abs(rest) > limit))
         drive = bool(math.hypot(e[0], e[1]) > opt.pose_margin * tol.position_m
                      or abs(e[2]) > opt.pose_margin * tol.orientation_rad)
         return (bend[0], bend[1]), drive
