@@ -365,14 +365,16 @@ def test_a_bend_under_way_is_judged_where_it_will_rest(robot, kappa, coast, done
 
 @pytest.mark.parametrize(("kappa", "done"), [
     ((12.86, -1.42), False),  # rests 1.40 and 0.68 short: one within the margin, bend both on
-    ((13.40, -0.90), True),   # rests 0.86 and 0.16 short: both within the margin, both done
+    ((13.40, -0.90), False),  # rests 0.86 and 0.16 short: within the margin, but not centred
+    ((13.90, -0.38), True),   # rests 0.36 short and 0.36 past: centred, both done
 ])
 def test_a_case_3_bend_ends_for_both_segments_together(robot, kappa, done, monkeypatch):
     """Sampled robot 0, uniform-001: a Case-3 bend moves both curvatures alike, here with a
     difference 0.72 1/m off the target's. Judged one by one, segment 1 was done while segment
     0 was not: its heater went off, and segment 0 needed a bend of its own once segment 1 was
     solid again (354 s against 219 s). It is done for both once both will rest within the
-    margin."""
+    margin with their mean error in the goal ball: the two errors centred, not one left at the
+    margin's edge (paper-3's 0.80 1/m)."""
     planner = MPCPlanner(robot)
     planner.reset(_short_task(robot))  # target curvatures (15, 0), tolerance 1 1/m
     monkeypatch.setattr(planner, "_coast", lambda q: np.array([0.744, 0.744]))

@@ -253,7 +253,8 @@ class MPCPlanner:
         of the tolerance, where the motion aims), or past the target but within the margin.
         A Case-3 bend under way moves both curvatures alike (their difference stays what it
         is, possibly more than the ball allows): it is done for both once both will rest
-        within the margin, and goes on for both until then.
+        within the margin and their mean error within the ball (or past the target), and goes
+        on for both until then.
         A segment that is not soft cannot change its curvature, so an error within the
         tolerance itself is final for it (a heating cycle of some 190 s is never spent on an
         error that already passes).
@@ -266,10 +267,13 @@ class MPCPlanner:
         margin = tol.curvature_per_m * opt.curvature_margin
         if stiffness == ("soft", "soft") and self._v_sent[0] and self._v_sent[1]:
             # a Case-3 bend under way moves both curvatures alike: it is done for both once
-            # both will rest within the margin, and goes on for both until then (stopped when
+            # both will rest within the margin with their mean error in the goal ball (or past
+            # it), which centres the two errors, and goes on for both until then (stopped when
             # only one will, the other would need a bend of its own, a whole cycle later)
             rest = e[3:] - coast
-            more = bool(np.any(np.abs(rest) > margin))
+            mid, mid_now = float(np.mean(rest)), float(np.mean(e[3:]))
+            centred = abs(mid) <= tol.curvature_per_m * opt.goal_radius or mid * mid_now < 0.0
+            more = bool(np.any(np.abs(rest) > margin)) or not centred
             bend = [more, more]
         else:
             bend = []
