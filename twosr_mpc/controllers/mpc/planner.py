@@ -81,6 +81,14 @@ PLANNER_STATUSES = ("mpc", "shifted", "greedy")
 _COLLISION_SAMPLES = 25
 
 
+def _input_mode(v: np.ndarray) -> tuple[int, int]:
+    """The mode an input ``[v1, v2, u0, v0, r0]`` of the MPC moves in: rigid when it drives the
+    body, else the soft mode of the LU speeds it uses."""
+    if v[2:].any():
+        return RIGID
+    return (1, 1) if v[0] and v[1] else (1, 0) if v[0] else (0, 1)
+
+
 @dataclass(frozen=True)
 class MPCOptions:
     """Tuning of :class:`MPCPlanner`.
@@ -301,9 +309,9 @@ class MPCPlanner:
         the wheel speeds it asked for (a bend asked of a segment the alloy does not yet let
         move turns no wheel, and one just started turns them slower than asked)."""
         v, prev = self._v_sent, self._q_prev
-        if prev is None or not v[:2].any():
+        mode = _input_mode(v)
+        if prev is None or mode == RIGID or not v[:2].any():
             return np.zeros(2)
-        mode = (1, 1) if v[0] and v[1] else (1, 0) if v[0] else (0, 1)
         asked = (self._kin.jacobian(prev, mode) @ v)[3:] * self.dt_s
         moved = q[3:] - prev[3:]
         if not (np.all(np.isfinite(asked)) and np.all(np.isfinite(moved))):
@@ -811,9 +819,7 @@ class MPCPlanner:
             v = np.zeros(5)
         # the wheel speeds this asks for (what the motors will be turning at the next step)
         if v.any():
-            mode = RIGID if v[2:].any() else ((1, 1) if v[0] and v[1] else
-                                              (1, 0) if v[0] else (0, 1))
-            omega = np.asarray(self._V(q, mode)) @ v
+            omega = np.asarray(self._V(q, _input_mode(v))) @ v
             self._omega = omega if np.all(np.isfinite(omega)) else np.zeros(4)
         else:  # at rest (most steps: the segments heat or cool)
             self._omega = np.zeros(4)
