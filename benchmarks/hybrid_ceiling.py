@@ -1,0 +1,50 @@
+"""The hybrid plan's measured ceiling on tasks whose curvatures change differently.
+
+Usage: ``python benchmarks/hybrid_ceiling.py [TASK ...] [--runs bench-out/runs.jsonl]``
+
+For each task (by default the paper's two with a differential part, paper-4 and paper-5):
+the proven lower bound, the least time of a hybrid plan that keeps the heater switch bound and
+the robot file's set-points (:func:`twosr_mpc.analysis.hybrid_ceiling.hybrid_schedule_ceiling`,
+no margin anywhere), their ratio and the schedule's times. With ``--runs`` (the rows of a
+``twosr-mpc bench`` sweep) the MPC's time on the nominal robot is shown beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from twosr_mpc import load_robot
+from twosr_mpc.analysis.bench import read_rows
+from twosr_mpc.analysis.bounds import task_time_lower_bound
+from twosr_mpc.analysis.hybrid_ceiling import hybrid_schedule_ceiling
+from twosr_mpc.config.suites import find_case
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("tasks", nargs="*", default=["paper-4", "paper-5"])
+    parser.add_argument("--runs", help="runs.jsonl of a bench sweep with the MPC")
+    args = parser.parse_args()
+    robot = load_robot()
+    mpc: dict[str, float] = {}
+    if args.runs:
+        for r in read_rows(args.runs).values():
+            if (r["planner"] == "mpc" and r["success"] and not r.get("slip")
+                    and r.get("model") == "exact" and r.get("variation") is None):
+                mpc[r["task"]] = float(r["task_time_s"])
+    print("| task | bound (s) | hybrid ceiling (s) | ceiling / bound | MPC (s) | MPC / ceiling | "
+          "first | b heated (s) | joint bend (s) | a cut (s) | b cut (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for name in args.tasks:
+        task = find_case(name, robot)
+        bound = task_time_lower_bound(task, robot).total_s
+        c = hybrid_schedule_ceiling(task, robot)
+        t = mpc.get(name)
+        shown = ("| | |" if t is None else f"| {t:.1f} | {t / c.done_s:.3f} |")
+        print(f"| {name} | {bound:.1f} | {c.done_s:.1f} | {c.done_s / bound:.3f} {shown} "
+              f"VSS{c.first + 1} | {c.b_soft_s:.2f} | {c.joint_s:.2f} | {c.cut_a_s:.2f} | "
+              f"{c.cut_b_s:.2f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
