@@ -5,8 +5,9 @@ The prototype robot of the paper ships as ``models/prototype.toml`` and is what
 Validation is declarative: each field says what it must be (a positive length, a probability,
 a tuple of three positive numbers, ...), and a file that breaks a rule is refused with one line
 naming the key, e.g. ``robot file prototype.toml: [geometry] segment_length_m must be > 0``.
-Every table and key is required, but for the ``[variation]`` table: without it a robot has
-:data:`DEFAULT_VARIATION` (given, every key of it is required).
+Every table and key is required, but for the ``[variation]`` and ``[sensors]`` tables: without
+them a robot has :data:`DEFAULT_VARIATION` and :data:`DEFAULT_SENSORS` (given, every key of a
+table is required).
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ __all__ = [
     "SegmentNodes",
     "Variation",
     "DEFAULT_VARIATION",
+    "Sensors",
+    "DEFAULT_SENSORS",
     "Tolerances",
     "Spiral",
     "KinematicsParams",
@@ -413,6 +416,49 @@ DEFAULT_VARIATION = Variation(ambient_c=(15.0, 35.0), coil_resistance_rel=0.15,
 
 
 @dataclass(frozen=True)
+class Sensors:
+    """The overhead camera that tracks the robot (:mod:`twosr_mpc.model.camera`; paper §V).
+
+    The table is optional in a robot file; without it the robot has :data:`DEFAULT_SENSORS`.
+
+    Attributes
+    ----------
+    camera_rate_hz : float
+        Frames per second, captured at ``k / camera_rate_hz`` from the start of a task.
+    camera_latency_s : float
+        From a frame's capture to its arrival at the controller, >= 0.
+    camera_drop_probability : float
+        The chance that a frame never arrives, in [0, 1).
+    marker_position_noise_m : float
+        Standard deviation of each marker's measured position, per axis, >= 0.
+    marker_angle_noise_rad : float
+        Standard deviation of each marker's measured angle, >= 0.
+    lu_marker_offset_m : float
+        Where each LU's marker sits: this far outwards from its segment's end frame, along the
+        frame's x axis, >= 0 (the LU's centre is end link + half a block).
+    """
+
+    camera_rate_hz: float = _positive()
+    camera_latency_s: float = _rule("nonnegative")
+    camera_drop_probability: float = _rule("nonnegative")
+    marker_position_noise_m: float = _rule("nonnegative")
+    marker_angle_noise_rad: float = _rule("nonnegative")
+    lu_marker_offset_m: float = _rule("nonnegative")
+
+    def _check(self, where: str) -> None:
+        if not self.camera_drop_probability < 1.0:
+            raise ConfigError(f"{where}: [sensors] camera_drop_probability must be < 1, got "
+                              f"{self.camera_drop_probability:g}")
+
+
+#: The [sensors] of a robot file without that table: the paper's camera, with the values of the
+#: shipped prototype's file.
+DEFAULT_SENSORS = Sensors(camera_rate_hz=30.0, camera_latency_s=0.066,
+                          camera_drop_probability=0.02, marker_position_noise_m=0.001,
+                          marker_angle_noise_rad=0.01, lu_marker_offset_m=0.053)
+
+
+@dataclass(frozen=True)
 class Tolerances:
     """Task-completion tolerances; they also weight the planners' error norm."""
 
@@ -453,6 +499,9 @@ class Robot:
     #: optional in a file: DEFAULT_VARIATION when the table is absent
     variation: Variation = field(default=DEFAULT_VARIATION,
                                  metadata={"rule": "section", "cls": Variation, "optional": True})
+    #: optional in a file: DEFAULT_SENSORS when the table is absent
+    sensors: Sensors = field(default=DEFAULT_SENSORS,
+                             metadata={"rule": "section", "cls": Sensors, "optional": True})
 
     @property
     def weights(self) -> tuple[float, float, float, float, float]:
@@ -566,6 +615,7 @@ def robot_from_dict(data: dict[str, Any], source: str = "robot") -> Robot:
         robot.thermal._check(source)
         robot.segment_nodes._check(source, robot.thermal, robot.geometry)
         robot.variation._check(source, robot.thermal)
+        robot.sensors._check(source)
     except ConfigError as exc:
         msg = str(exc)
         if not msg.startswith(source):
