@@ -59,14 +59,14 @@ def test_a_bend_beside_a_part_molten_segment_moves_nothing(robot, fraction, bent
 
 def test_the_measurement_holds_sensors_only(robot):
     """No melt fraction, no stiffness: the thermistors through the ADC, the heater currents,
-    the encoders, the configuration."""
+    the encoders, the configuration (exact) or the camera's frames."""
     import dataclasses
 
     from twosr_mpc.loop.interfaces import Measurement
 
     names = {f.name for f in dataclasses.fields(Measurement)}
     assert names == {"t_s", "q", "thermistor_counts", "heater_current_a", "wheel_speed_rad_s",
-                     "fault"}
+                     "fault", "frames"}
     y = ThermalPlant(robot).reset(np.zeros(5))
     assert y.thermistor_counts.dtype.kind == "i" and y.thermistor_counts.shape == (2,)
     assert np.all((0 <= y.thermistor_counts) & (y.thermistor_counts < 1 << 12))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from twosr_mpc.config.tasks import Task
-from twosr_mpc.loop.interfaces import Command, Estimate, Measurement
+from twosr_mpc.loop.interfaces import Command, Estimate, Measurement, exact_q
 
 __all__ = ["CommandedStiffness"]
 
@@ -23,9 +23,9 @@ class CommandedStiffness:
 
     def reset(self, task: Task, y0: Measurement) -> Estimate:
         """Start a new task, both segments rigid."""
-        return Estimate(y0.t_s, y0.q, ("rigid", "rigid"), fault=y0.fault)
+        return Estimate(y0.t_s, exact_q(y0, "commanded"), ("rigid", "rigid"), fault=y0.fault)
 
     def make_step(self, u: Command, y: Measurement) -> Estimate:
         """The measured configuration with the commanded stiffness."""
         sigma = (int(u.sigma[0]), int(u.sigma[1]))
-        return Estimate(y.t_s, y.q, _names(sigma), fault=y.fault)
+        return Estimate(y.t_s, exact_q(y, "commanded"), _names(sigma), fault=y.fault)

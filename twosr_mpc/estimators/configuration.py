@@ -192,6 +192,7 @@ class ConfigurationEKF:
 
     @property
     def t_s(self) -> float:
+        """The time of the estimate (s)."""
         return self._history[-1].t_s
 
     @property

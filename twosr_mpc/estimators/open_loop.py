@@ -12,7 +12,7 @@ import numpy as np
 
 from twosr_mpc.config.params import Robot
 from twosr_mpc.config.tasks import Task
-from twosr_mpc.loop.interfaces import Command, Estimate, Measurement
+from twosr_mpc.loop.interfaces import Command, Estimate, Measurement, exact_q
 from twosr_mpc.model.thermal import FibreThermal, request_setpoints
 
 __all__ = ["OpenLoopThermal"]
@@ -36,7 +36,7 @@ class OpenLoopThermal:
 
     def _estimate(self, y: Measurement) -> Estimate:
         m = self._model
-        return Estimate(y.t_s, y.q, m.stiffness, melt_fraction=m.melt_fraction,
+        return Estimate(y.t_s, exact_q(y, "open-loop"), m.stiffness, melt_fraction=m.melt_fraction,
                         melt_sigma=np.zeros(2), temperature_c=m.temperature_c,
                         predictor=lambda segment=None: m.copy(), fault=y.fault)
 

@@ -36,6 +36,7 @@ import numpy as np
 from twosr_mpc.config.params import Robot
 from twosr_mpc.config.tasks import Task
 from twosr_mpc.errors import InputError, require_number
+from twosr_mpc.estimators.configuration import ConfigurationEKF, ConfigurationEKFOptions
 from twosr_mpc.estimators.thermal import ThermalBelief, ThermalEKF, ThermalEKFOptions
 from twosr_mpc.loop.interfaces import Command, Estimate, Measurement, mode_of
 from twosr_mpc.model.kinematics import get_kinematics
@@ -71,6 +72,12 @@ class SensorOptions:
         ... and as not moving when the measured change is below this fraction of the predicted.
     thermal : ThermalEKFOptions
         The filter's settings.
+    configuration : ConfigurationEKFOptions
+        The configuration filter's settings, under the camera.
+    prior_sigma : tuple of 5 floats
+        Under the camera, the configuration filter starts from the task's start with these
+        standard deviations (m, m, rad, 1/m, 1/m), until the first frame arrives. ASSUMPTION:
+        how well the start is known before the camera has seen the robot.
     """
 
     soft_dwell_s: float = 4.5
@@ -79,6 +86,8 @@ class SensorOptions:
     probe_min_per_m: float = 0.005
     probe_ratio: float = 0.1
     thermal: ThermalEKFOptions = ThermalEKFOptions()
+    configuration: ConfigurationEKFOptions = ConfigurationEKFOptions()
+    prior_sigma: tuple[float, float, float, float, float] = (0.005, 0.005, 0.05, 2.0, 2.0)
 
     def __post_init__(self) -> None:
         for name in ("soft_dwell_s", "retry_s", "max_dwell_s"):
@@ -106,6 +115,9 @@ class SensorEstimator:
         self.robot = robot
         self.options = options or SensorOptions()
         self.filter = ThermalEKF(robot, self.options.thermal)
+        self.model = model
+        #: the configuration filter, under the camera (built at the first reading without q)
+        self.configuration: ConfigurationEKF | None = None
         self._kin = get_kinematics(robot, model)
         self._reset_state(0.0)
         self.beliefs: list[ThermalBelief] = []
@@ -150,14 +162,38 @@ class SensorEstimator:
                 out.append(max(0.0, self._dwell[j] - (t_s - since), self._retry_at[j] - t_s))
         return (out[0], out[1])
 
+    def _configuration(self, y: Measurement) -> tuple[np.ndarray, np.ndarray | None]:
+        """The configuration and its covariance: measured (None), or the filter's."""
+        if self.configuration is None:
+            if y.q is None:
+                raise InputError("the measurement carries neither a configuration nor a "
+                                 "camera filter to estimate it")
+            return y.q, None
+        return self.configuration.mean, self.configuration.covariance
+
     def _estimate(self, y: Measurement, belief: ThermalBelief) -> Estimate:
         stiffness = self._stiffness(y.t_s, belief)
-        x = Estimate(y.t_s, y.q, stiffness,
+        q, cov = self._configuration(y)
+        x = Estimate(y.t_s, q, stiffness,
                      melt_fraction=belief.melt_fraction, melt_sigma=belief.melt_sigma,
                      temperature_c=belief.temperature_c, predictor=self.filter.predictor,
-                     soft_wait_s=self._soft_wait(y.t_s, stiffness), fault=y.fault)
+                     soft_wait_s=self._soft_wait(y.t_s, stiffness), fault=y.fault,
+                     q_covariance=cov)
         self._last = x
         return x
+
+    def _track(self, y: Measurement) -> None:
+        """Under the camera: predict the configuration over the step from the encoders in the
+        mode the segments were estimated in, then apply the frames that arrived."""
+        ekf, last = self.configuration, self._last
+        if ekf is None or last is None:
+            return
+        if y.wheel_speed_rad_s is None:
+            raise InputError("the camera's configuration filter needs the wheel encoders")
+        soft = (last.stiffness[0] == "soft", last.stiffness[1] == "soft")
+        ekf.predict(mode_of(last.stiffness), y.wheel_speed_rad_s, y.t_s - ekf.t_s, soft)
+        for frame in y.frames:
+            ekf.correct(frame)
 
     def _check_bend(self, u: Command, y: Measurement) -> None:
         """A bend asked of soft segments that did not move the measured curvatures: those
@@ -175,7 +211,8 @@ class SensorEstimator:
             return
         dt = y.t_s - last.t_s
         predicted = (self._kin.jacobian(np.asarray(last.q, dtype=float), mode) @ v)[3:] * dt
-        measured = np.asarray(y.q, dtype=float)[3:] - np.asarray(last.q, dtype=float)[3:]
+        q_now = self._configuration(y)[0]
+        measured = np.asarray(q_now, dtype=float)[3:] - np.asarray(last.q, dtype=float)[3:]
         o = self.options
         for j in (0, 1):
             since = self._molten_since[j]
@@ -199,6 +236,13 @@ class SensorEstimator:
         if y0.thermistor_counts is None:
             raise InputError("the sensor estimator needs thermistor readings")
         self._reset_state(y0.t_s)
+        self.configuration = None
+        if y0.q is None:  # the camera: the filter starts from the task's start
+            self.configuration = ConfigurationEKF(self.robot, self.model,
+                                                  self.options.configuration)
+            self.configuration.reset(y0.t_s, task.start_q, self.options.prior_sigma)
+            for frame in y0.frames:
+                self.configuration.correct(frame)
         belief = self.filter.reset(y0.thermistor_counts)
         self.beliefs = [belief]
         return self._estimate(y0, belief)
@@ -212,5 +256,6 @@ class SensorEstimator:
         self._t_s = y.t_s
         belief = self.filter.update(dt, y.heater_current_a, y.thermistor_counts)
         self.beliefs.append(belief)
+        self._track(y)
         self._check_bend(u, y)
         return self._estimate(y, belief)

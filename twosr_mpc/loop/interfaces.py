@@ -24,9 +24,11 @@ import numpy as np
 
 from twosr_mpc.config.params import Robot
 from twosr_mpc.config.tasks import Task
+from twosr_mpc.errors import InputError
+from twosr_mpc.model.camera import CameraFrame
 
 __all__ = ["Measurement", "Estimate", "Command", "Controller", "Plant", "Estimator",
-           "STIFFNESS_STATES", "mode_of"]
+           "STIFFNESS_STATES", "mode_of", "exact_q"]
 
 
 STIFFNESS_STATES = ("rigid", "soft", "transitioning")
@@ -50,8 +52,12 @@ class Measurement:
     ----------
     t_s : float
         Time of the reading.
-    q : ndarray, shape (5,)
-        Measured configuration (the camera; exact in this simulator).
+    q : ndarray, shape (5,), or None
+        The configuration, exact, under the ``ideal`` sensors; ``None`` under the camera
+        (``paper``), whose frames carry what is measured of it.
+    frames : tuple of CameraFrame
+        The camera frames that arrived during the last period, oldest first, each with its
+        capture time (:mod:`twosr_mpc.model.camera`); empty under the ``ideal`` sensors.
     thermistor_counts : ndarray of int, shape (2,), optional
         Each segment's thermistor channel as the board's ADC reads it (counts); ``None`` for a
         plant without thermal sensors (the ideal plant, whose stiffness is the command).
@@ -64,11 +70,27 @@ class Measurement:
     """
 
     t_s: float
-    q: np.ndarray
+    q: np.ndarray | None
     thermistor_counts: np.ndarray | None = None
     heater_current_a: np.ndarray | None = None
     wheel_speed_rad_s: np.ndarray | None = None
     fault: str | None = None
+    frames: tuple[CameraFrame, ...] = ()
+
+
+def exact_q(y: Measurement, who: str) -> np.ndarray:
+    """The measurement's exact configuration, for an estimator that has no filter of its own
+    (``who`` names it in the error).
+
+    Raises
+    ------
+    InputError
+        Under the camera, which gives frames and no exact configuration.
+    """
+    if y.q is None:
+        raise InputError(f"the {who} estimator needs the exact configuration (the ideal "
+                         f"sensors); under the camera use the sensor estimator")
+    return y.q
 
 
 @dataclass(frozen=True)
@@ -99,6 +121,9 @@ class Estimate:
         adds it to a predicted melting time.
     fault : str or None
         The measurement's fault, passed on.
+    q_covariance : ndarray, shape (5, 5), optional
+        The configuration's covariance when it is estimated (the camera); ``None`` when the
+        configuration is measured exactly.
     """
 
     t_s: float
@@ -110,6 +135,7 @@ class Estimate:
     predictor: Callable[..., Any] | None = None
     soft_wait_s: tuple[float, float] = (0.0, 0.0)
     fault: str | None = None
+    q_covariance: np.ndarray | None = None
 
     @property
     def mode(self) -> tuple[int, int] | None:
@@ -180,6 +206,9 @@ class Plant(Protocol):
     dt_s : float
         The control period: one :meth:`make_step` advances time by this. Controllers receive
         it from here.
+    q : ndarray, shape (5,)
+        The TRUE configuration, for the result and its scoring (a controller sees only the
+        measurement's).
     last_v, last_omega : ndarray
         The input the robot executed in the last step and the wheels' effective speeds.
     saturated : bool
@@ -190,6 +219,7 @@ class Plant(Protocol):
     robot: Robot
     model: str
     dt_s: float
+    q: np.ndarray
     last_v: np.ndarray
     last_omega: np.ndarray
     saturated: bool

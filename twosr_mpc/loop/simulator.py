@@ -89,8 +89,9 @@ def run(controller: Controller, task: Task, plant: Plant,
 
     The controller acts on the estimator's output (``estimator``; by default
     :func:`~twosr_mpc.estimators.default_estimator` for the controller's robot and the plant's
-    sensors); the watchdog reads the measured configuration and the success check the plant's
-    truth (its configuration and :attr:`~twosr_mpc.loop.interfaces.Plant.stiffness`).
+    sensors); the watchdog reads the estimated configuration (what the robot knows) and the
+    success check and the record the plant's truth (its configuration and
+    :attr:`~twosr_mpc.loop.interfaces.Plant.stiffness`).
 
     Statuses: ``"reached"`` (success), ``"max_time"``, a fault the plant detected
     (``"thermistor_fault"``, ``"heater_fault"``, ``"transition_timeout"``), ``"stalled"`` (the
@@ -114,7 +115,7 @@ def run(controller: Controller, task: Task, plant: Plant,
         estimator = default_estimator(controller.robot, y)
     x = estimator.reset(task, y)
     truth = plant.stiffness  # the plant's, for the success check and the record only
-    ts, qs, stiff = [y.t_s], [y.q], [truth]
+    ts, qs, stiff = [y.t_s], [plant.q.copy()], [truth]
     tele = {k: [v] for k, v in plant.telemetry().items()}
     vs: list[np.ndarray] = []
     omegas: list[np.ndarray] = []
@@ -127,7 +128,7 @@ def run(controller: Controller, task: Task, plant: Plant,
         if y.fault is not None:
             status = y.fault
             break
-        if truth == ("rigid", "rigid") and task_error(y.q, target).within(tol):
+        if truth == ("rigid", "rigid") and task_error(plant.q, target).within(tol):
             status = "reached"
             break
         if step == max_steps:
@@ -148,13 +149,13 @@ def run(controller: Controller, task: Task, plant: Plant,
             dog.options.moving_fraction * controller.robot.motors.max_wheel_speed_rad_s)
         y = plant.make_step(u)
         x = estimator.make_step(u, y)
-        goal, phase = _motion_goal(u, y.q, target)
-        stalled = dog.update(plant.dt_s, _weighted_error(robot, y.q, goal), moving, phase)
+        goal, phase = _motion_goal(u, x.q, target)
+        stalled = dog.update(plant.dt_s, _weighted_error(robot, x.q, goal), moving, phase)
         saturated += int(plant.saturated)
         vs.append(plant.last_v)
         omegas.append(plant.last_omega)
         ts.append(y.t_s)
-        qs.append(y.q)
+        qs.append(plant.q.copy())
         truth = plant.stiffness
         stiff.append(truth)
         for k, v in plant.telemetry().items():

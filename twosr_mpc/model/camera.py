@@ -34,7 +34,6 @@ import casadi as ca
 import numpy as np
 
 from twosr_mpc.config.params import Robot
-from twosr_mpc.config.tasks import wrap_angle
 from twosr_mpc.errors import InputError
 from twosr_mpc.model.geometry import end_frames_sym
 from twosr_mpc.model.modes import as_q
@@ -47,6 +46,12 @@ MARKERS = ("body", "lu1", "lu2")
 #: Gauss-Newton iterations of each curvature's fit (the residual is smooth and the start is
 #: the angle's exact value; three already reach double precision on noiseless frames).
 GAUSS_NEWTON_STEPS = 6
+
+
+def _wrap(a: float) -> float:
+    """An angle wrapped into [-pi, pi) (as :func:`twosr_mpc.config.tasks.wrap_angle`, which
+    the model layer may not import)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -146,10 +151,10 @@ def configuration_from_markers(markers: object, robot: Robot) -> np.ndarray:
     sens = robot.sensors
     x, y, phi = m[0]
     c, s = math.cos(phi), math.sin(phi)
-    q = np.array([x, y, wrap_angle(phi), 0.0, 0.0])
+    q = np.array([x, y, _wrap(phi), 0.0, 0.0])
     for j in (0, 1):
         dx, dy = m[1 + j, 0] - x, m[1 + j, 1] - y
-        rel = np.array([c * dx + s * dy, -s * dx + c * dy, wrap_angle(m[1 + j, 2] - phi)])
+        rel = np.array([c * dx + s * dy, -s * dx + c * dy, _wrap(m[1 + j, 2] - phi)])
         lever2 = rel[0] ** 2 + rel[1] ** 2
         sigma_p = math.sqrt(2.0 * sens.marker_position_noise_m ** 2
                             + lever2 * sens.marker_angle_noise_rad ** 2)
@@ -230,7 +235,7 @@ class Camera:
             noise[:, :2] = sens.marker_position_noise_m * self._rng.standard_normal((3, 2))
             noise[:, 2] = sens.marker_angle_noise_rad * self._rng.standard_normal(3)
             markers = marker_poses(q_cap, self.robot) + noise
-            markers[:, 2] = [wrap_angle(a) for a in markers[:, 2]]
+            markers[:, 2] = [_wrap(a) for a in markers[:, 2]]
             self._in_flight.append(CameraFrame(
                 capture_s=capture, arrival_s=capture + self.latency_s, markers=markers,
                 q=configuration_from_markers(markers, self.robot)))

@@ -44,6 +44,7 @@ import scipy.linalg
 from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
 from twosr_mpc.errors import InputError, require_count, require_number
 from twosr_mpc.loop.interfaces import Command, Measurement
+from twosr_mpc.model.camera import Camera, CameraFrame
 from twosr_mpc.model.kinematics import get_kinematics
 from twosr_mpc.model.modes import RIGID, motion_mode
 from twosr_mpc.model.sensors import EncoderBank, adc_counts
@@ -55,7 +56,12 @@ from twosr_mpc.plants.faults import FaultSpec
 from twosr_mpc.plants.skid import SkidMeter
 from twosr_mpc.plants.stepping import check_dt, collides, move_step
 
-__all__ = ["ThermalPlant", "PlantOptions", "MAX_SLIP_SIGMA", "SEGMENT_MODELS"]
+__all__ = ["ThermalPlant", "PlantOptions", "MAX_SLIP_SIGMA", "SEGMENT_MODELS",
+           "SENSOR_PROFILES"]
+
+#: What measures the configuration: ``"ideal"`` (exact) or ``"paper"`` (the overhead camera
+#: and its three markers, as the paper tracked the robot).
+SENSOR_PROFILES = ("ideal", "paper")
 
 #: The thermal models of the plant's segments: ``"nodal"`` (each segment in axial sections, the
 #: ends losing heat into the links: :mod:`twosr_mpc.model.thermal_nodes`, the default) or
@@ -105,6 +111,12 @@ class PlantOptions:
         How the wheels turn in soft modes (:data:`~twosr_mpc.model.wheels.WHEEL_RULES`): every
         wheel rolls with its contact point (the default: no wheel skids), or the paper's eq. 1
         (wheels 2 and 4 held, so they skid: :attr:`ThermalPlant.skid_m` reports how far).
+    sensors : {"ideal", "paper"}
+        What the configuration is measured by (:data:`SENSOR_PROFILES`): ``"ideal"``, the exact
+        configuration in every measurement; ``"paper"``, the overhead camera of the robot
+        file's ``[sensors]`` (:class:`~twosr_mpc.model.camera.Camera`), whose noise and drops
+        are drawn from a generator seeded with ``seed`` (its own stream: the slip's is the
+        same whichever the sensors).
     """
 
     dt_s: float = CONTROL_PERIOD_S
@@ -117,9 +129,13 @@ class PlantOptions:
     faults: tuple[FaultSpec, ...] = ()
     segments: str = "nodal"
     wheel_rule: str = WHEEL_RULES[0]
+    sensors: str = "ideal"
 
     def __post_init__(self) -> None:
         check_wheel_rule(self.wheel_rule)
+        if self.sensors not in SENSOR_PROFILES:
+            raise InputError(f"plant sensors must be one of {', '.join(SENSOR_PROFILES)}, got "
+                             f"{self.sensors!r}")
         if self.segments not in SEGMENT_MODELS:
             raise InputError(f"plant segments must be one of {', '.join(SEGMENT_MODELS)}, got "
                              f"{self.segments!r}")
@@ -198,6 +214,12 @@ class ThermalPlant:
             else FibreThermal(self.robot))
         self._rng = np.random.default_rng(self.options.seed)
         self._sensor_rng = np.random.default_rng([self.options.seed, 1])
+        self._camera = (Camera(self.robot, np.random.default_rng([self.options.seed, 2]))
+                        if self.options.sensors == "paper" else None)
+        self._frames: tuple[CameraFrame, ...] = ()
+        if self._camera is not None:
+            self._camera.reset(0.0, self.q)
+            self._frames = tuple(self._camera.step(0.0, self.q))
         self._encoders.reset()
         self._skid.reset()
         self._wheel_reading = np.zeros(4)
@@ -260,14 +282,16 @@ class ThermalPlant:
         }
 
     def measure(self) -> Measurement:
-        """The current reading: time, configuration, the thermistors' ADC counts (with the
+        """The current reading: time, the configuration (exact under the ideal sensors) or the
+        camera frames that arrived in the last period, the thermistors' ADC counts (with the
         robot file's noise), the heater currents, the encoders' wheel speeds and any fault."""
         noise_v = self.robot.thermal.thermistor_noise_v
         noise = noise_v * self._sensor_rng.standard_normal(2) if noise_v > 0 else None
         counts = adc_counts(self.robot, self.thermal.measured_c, noise)
-        return Measurement(self.t_s, self.q.copy(), counts,
+        q = self.q.copy() if self._camera is None else None
+        return Measurement(self.t_s, q, counts,
                            np.array(self.thermal.heater_current_a, dtype=float),
-                           self._wheel_reading.copy(), self.fault)
+                           self._wheel_reading.copy(), self.fault, frames=self._frames)
 
     def _inject_due_faults(self) -> None:
         while self._pending_faults and self._pending_faults[0].at_s <= self.t_s + 1e-12:
@@ -375,6 +399,8 @@ class ThermalPlant:
         requested = ["soft" if int(s) else "rigid" for s in u.sigma]
         self.thermal.step(request_setpoints(self.robot, u.sigma, u.warm), self.dt_s)
         self.t_s += self.dt_s
+        if self._camera is not None:
+            self._frames = tuple(self._camera.step(self.t_s, self.q))
         self._monitor(requested)
         return self.measure()
 
