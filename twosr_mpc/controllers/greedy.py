@@ -35,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
-from twosr_mpc.config.tasks import Task, error_vector, task_error
+from twosr_mpc.config.tasks import Task, error_vector
+from twosr_mpc.controllers.confidence import confidently_within, deadband, q_sigma
 from twosr_mpc.errors import InputError, require_number
 from twosr_mpc.loop.interfaces import Command, Estimate
 from twosr_mpc.model.kinematics import get_kinematics
@@ -161,6 +162,7 @@ class _Greedy:
         self._mode: Mode = RIGID
         self._pending: Mode | None = None
         self._iterations = 0
+        self._sigma = np.zeros(5)  # the estimate's standard deviations (zero: exact)
 
     def reset(self, task: Task) -> None:
         """Prepare for a new task: the robot rigid, no transition pending, the iteration count
@@ -177,9 +179,11 @@ class _Greedy:
         self._iterations = 0
 
     def _error(self, q: np.ndarray) -> np.ndarray:
+        """The error it steers by: within the estimate's noise, zero (:func:`deadband`)."""
         if self._task is None:
             raise RuntimeError(f"{type(self).__name__} used before reset(task)")
-        return error_vector(q, self._task.target_q)
+        e = error_vector(q, self._task.target_q)
+        return deadband(e, self._sigma) if np.any(self._sigma) else e
 
     def propose(self, q: np.ndarray, mode: Mode, weights: np.ndarray | None = None) -> Proposal:
         """The step proposed in one mode: ``(W J)^+ W lambda e`` over the mode's input columns
@@ -244,7 +248,8 @@ class _Greedy:
         if self._task is None:
             raise RuntimeError(f"{type(self).__name__}.make_step called before reset(task)")
         q = np.asarray(y.q, dtype=float)
-        if task_error(q, self._task.target_q).within(self._task.tol(self.robot)):
+        self._sigma = q_sigma(y.q_covariance)
+        if confidently_within(q, self._task.target_q, self._sigma, self._task.tol(self.robot)):
             self._mode, self._pending = RIGID, None
             return Command(RIGID, np.zeros(5), info={"phase": "lock"})
         if self._pending is not None:
