@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
-from twosr_mpc.config.tasks import Task, error_vector
+from twosr_mpc.config.tasks import Task, error_vector, task_error
 from twosr_mpc.controllers.confidence import confidently_within, deadband, q_sigma
 from twosr_mpc.errors import InputError, require_number
 from twosr_mpc.loop.interfaces import Command, Estimate
@@ -262,6 +262,13 @@ class _Greedy:
         current = y.mode if y.mode is not None else self._mode
         choice = self._choose(q, current)
         if choice is None:
+            if np.any(self._sigma) and task_error(q, self._task.target_q).within(
+                    self._task.tol(self.robot)):
+                # every error is within the estimate's noise but not yet with confidence
+                # within tolerance (a soft curvature walks): lock, and let the frames decide
+                # once the shape is rigid
+                self._mode, self._pending = RIGID, None
+                return Command(RIGID, np.zeros(5), info={"phase": "lock"})
             return Command(RIGID, np.zeros(5), status="stalled")
         best, proposal = choice
         self._mode = best

@@ -128,6 +128,7 @@ class SensorEstimator:
         self._molten_since: list[float | None] = [None, None]
         self._retry_at = [t_s, t_s]
         self._last: Estimate | None = None
+        self._moving_mode: tuple[int, int] | None = None
         self.failed_bends = [0, 0]
 
     @property
@@ -182,16 +183,23 @@ class SensorEstimator:
         self._last = x
         return x
 
-    def _track(self, y: Measurement) -> None:
-        """Under the camera: predict the configuration over the step from the encoders in the
-        mode the segments were estimated in, then apply the frames that arrived."""
+    def _track(self, u: Command, y: Measurement) -> None:
+        """Under the camera: predict the configuration over the step from the encoders, then
+        apply the frames that arrived. The wheels turn only in a mode the alloy allows, so while
+        they turn the robot moves in the mode of the command that turns them (the last command
+        with an input, while the motors spin down), whatever the estimator calls the segments;
+        at rest the mode does not matter to the motion."""
         ekf, last = self.configuration, self._last
         if ekf is None or last is None:
             return
         if y.wheel_speed_rad_s is None:
             raise InputError("the camera's configuration filter needs the wheel encoders")
+        if np.any(np.asarray(u.v, dtype=float)):
+            self._moving_mode = (int(u.sigma[0]), int(u.sigma[1]))
+        turning = bool(np.any(np.asarray(y.wheel_speed_rad_s, dtype=float)))
+        mode = self._moving_mode if turning else mode_of(last.stiffness)
         soft = (last.stiffness[0] == "soft", last.stiffness[1] == "soft")
-        ekf.predict(mode_of(last.stiffness), y.wheel_speed_rad_s, y.t_s - ekf.t_s, soft)
+        ekf.predict(mode, y.wheel_speed_rad_s, y.t_s - ekf.t_s, soft)
         for frame in y.frames:
             ekf.correct(frame)
 
@@ -256,6 +264,6 @@ class SensorEstimator:
         self._t_s = y.t_s
         belief = self.filter.update(dt, y.heater_current_a, y.thermistor_counts)
         self.beliefs.append(belief)
-        self._track(y)
+        self._track(u, y)
         self._check_bend(u, y)
         return self._estimate(y, belief)
