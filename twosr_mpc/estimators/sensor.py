@@ -40,7 +40,7 @@ from twosr_mpc.estimators.configuration import ConfigurationEKF, ConfigurationEK
 from twosr_mpc.estimators.thermal import ThermalBelief, ThermalEKF, ThermalEKFOptions
 from twosr_mpc.loop.interfaces import Command, Estimate, Measurement, mode_of
 from twosr_mpc.model.kinematics import get_kinematics
-from twosr_mpc.model.modes import SOFT_COLUMNS
+from twosr_mpc.model.modes import RIGID, RIGID_COLUMNS, SOFT_COLUMNS
 
 __all__ = ["SensorEstimator", "SensorOptions"]
 
@@ -187,14 +187,18 @@ class SensorEstimator:
         """Under the camera: predict the configuration over the step from the encoders, then
         apply the frames that arrived. The wheels turn only in a mode the alloy allows, so while
         they turn the robot moves in the mode of the command that turns them (the last command
-        with an input, while the motors spin down), whatever the estimator calls the segments;
-        at rest the mode does not matter to the motion."""
+        with an input, while the motors spin down), whatever the estimator calls the segments:
+        rigid for a body twist (a planner may drive while it heats a segment), the command's
+        stiffness for a bend. At rest the mode does not matter to the motion."""
         ekf, last = self.configuration, self._last
         if ekf is None or last is None:
             return
         if y.wheel_speed_rad_s is None:
             raise InputError("the camera's configuration filter needs the wheel encoders")
-        if np.any(np.asarray(u.v, dtype=float)):
+        v = np.asarray(u.v, dtype=float)
+        if np.any(v[list(RIGID_COLUMNS)]):  # a body twist drives the rigid robot only
+            self._moving_mode = RIGID
+        elif np.any(v[list(SOFT_COLUMNS)]):  # a bend, in the mode the command asks for
             self._moving_mode = (int(u.sigma[0]), int(u.sigma[1]))
         turning = bool(np.any(np.asarray(y.wheel_speed_rad_s, dtype=float)))
         mode = self._moving_mode if turning else mode_of(last.stiffness)
