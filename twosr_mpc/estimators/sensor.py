@@ -129,6 +129,7 @@ class SensorEstimator:
         self._retry_at = [t_s, t_s]
         self._last: Estimate | None = None
         self._moving_mode: tuple[int, int] | None = None
+        self._odometry_dq = np.zeros(5)
         self.failed_bends = [0, 0]
 
     @property
@@ -203,13 +204,16 @@ class SensorEstimator:
         turning = bool(np.any(np.asarray(y.wheel_speed_rad_s, dtype=float)))
         mode = self._moving_mode if turning else mode_of(last.stiffness)
         soft = (last.stiffness[0] == "soft", last.stiffness[1] == "soft")
+        before = ekf.mean
         ekf.predict(mode, y.wheel_speed_rad_s, y.t_s - ekf.t_s, soft)
+        self._odometry_dq = ekf.mean - before  # what the wheels moved, before any frame
         for frame in y.frames:
             ekf.correct(frame)
 
     def _check_bend(self, u: Command, y: Measurement) -> None:
-        """A bend asked of soft segments that did not move the measured curvatures: those
-        segments are not molten yet (tried again ``retry_s`` later; both segments' dwell of the
+        """A bend asked of soft segments that did not move the measured curvatures (under the
+        camera, the curvatures as the wheels moved them): those segments are not molten yet
+        (tried again ``retry_s`` later; both segments' dwell of the
         next melt grows to what this one needed)."""
         last = self._last
         if last is None:
@@ -223,8 +227,10 @@ class SensorEstimator:
             return
         dt = y.t_s - last.t_s
         predicted = (self._kin.jacobian(np.asarray(last.q, dtype=float), mode) @ v)[3:] * dt
-        q_now = self._configuration(y)[0]
-        measured = np.asarray(q_now, dtype=float)[3:] - np.asarray(last.q, dtype=float)[3:]
+        if self.configuration is None:  # the exact configuration: what moved
+            measured = np.asarray(y.q, dtype=float)[3:] - np.asarray(last.q, dtype=float)[3:]
+        else:  # the camera: what the wheels moved (a frame's noise is no bend)
+            measured = self._odometry_dq[3:]
         o = self.options
         for j in (0, 1):
             since = self._molten_since[j]
