@@ -1,5 +1,5 @@
-"""The command line's true robot and wheel rule: --true-robot, --variation, --wheels, and the
-bench's --variations / --oracle checks."""
+"""The command line's true robot, wheel rule and sensors: --true-robot, --variation, --wheels,
+--sensors, and the bench's --variations / --oracle checks."""
 
 from __future__ import annotations
 
@@ -31,6 +31,20 @@ def test_true_robot_file_and_the_default(cli, tmp_path):
     assert code == 1
     truth = json.loads(out.read_text())["true_robot"]
     assert truth["ambient_offset_c"] == 0.0 and truth["coil_resistance_ratio"] == 1.0
+
+
+def test_the_camera_runs_from_the_command_line(cli, tmp_path):
+    # the same short start under the camera and without: the camera's frames move the
+    # estimate the planner acts on, so the commanded motion differs; the truth is recorded
+    out = {}
+    for sensors in ("ideal", "paper"):
+        path = tmp_path / f"{sensors}.json"
+        code, stdout, _ = cli("solve", "--case", "paper-1", "--planner", "greedy", "--max-time",
+                              SHORT_S, "--sensors", sensors, "--json", str(path))
+        assert code == 1 and "paper-1" in stdout
+        out[sensors] = json.loads(path.read_text())["trajectory"]
+    assert out["ideal"]["q"][0] == out["paper"]["q"][0]  # the same true start
+    assert out["ideal"]["v"] != out["paper"]["v"]
 
 
 #: Steps of a Case-1 bend of VSS1 (molten, VSS2 solid) in the skid test.
@@ -67,6 +81,8 @@ def test_eq1_wheels_skid_and_rolling_ones_do_not(robot, rule):
     (["--variation", "1", "--true-robot", "x.toml"], "not allowed with argument"),
     (["--true-robot", "missing.toml"], "no such file"),
     (["--wheels", "skid"], "invalid choice"),
+    (["--sensors", "lidar"], "invalid choice"),
+    (["--sensors", "paper", "--plant", "ideal"], "--sensors paper needs the thermal plant"),
 ])
 def test_bad_truth_options_exit_2(cli, tmp_path, args, message):
     code, _, err = cli("solve", "--case", "paper-1", "--max-time", SHORT_S,

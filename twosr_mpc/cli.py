@@ -32,7 +32,7 @@ from twosr_mpc.model.modes import as_sigma, mode_name
 from twosr_mpc.model.wheels import WHEEL_RULES
 from twosr_mpc.plants import PLANTS
 from twosr_mpc.plants.faults import FAULTS, FaultSpec
-from twosr_mpc.plants.thermal import MAX_SLIP_SIGMA, PlantOptions
+from twosr_mpc.plants.thermal import MAX_SLIP_SIGMA, SENSOR_PROFILES, PlantOptions
 from twosr_mpc.simulate import solve
 
 __all__ = ["main", "build_parser"]
@@ -119,11 +119,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "eq. 1 (wheels 2 and 4 held; their skid is reported)")
     p.add_argument("--plant", default="thermal", choices=PLANTS,
                    help="thermal: stiffness follows the heaters (default); ideal: instant")
+    p.add_argument("--sensors", default=SENSOR_PROFILES[0], choices=SENSOR_PROFILES,
+                   help="what measures the configuration: ideal, exact (default); paper, the "
+                        "overhead camera of the robot file's [sensors] (thermal plant only)")
     p.add_argument("--slip", type=float, default=0.0, metavar="SIGMA",
                    help=f"relative wheel-slip noise (standard deviation, 0 to {MAX_SLIP_SIGMA:g}, "
                         "default 0)")
     p.add_argument("--seed", type=int, default=0,
-                   help="seed of the slip noise (an integer >= 0, default 0)")
+                   help="seed of the slip noise and of the camera's (an integer >= 0, default 0)")
     p.add_argument("--fault", action="append", default=[], metavar="KIND:INDEX[@T]",
                    help=f"inject a fault ({', '.join(FAULTS)}) into segment or wheel INDEX "
                         "from time T s on; repeatable")
@@ -289,9 +292,12 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     _check_output(args.plot, (".png",), "--plot")
     _check_animation(args.animate, "--animate")
     require_number(args.slip, "--slip", strict=False, maximum=MAX_SLIP_SIGMA)
+    if args.sensors != "ideal" and args.plant != "thermal":
+        raise InputError(f"--sensors {args.sensors} needs the thermal plant (the {args.plant} "
+                         f"plant has no camera)")
     options = PlantOptions(slip_sigma=args.slip, seed=args.seed,
                            faults=tuple(parse_fault(f) for f in args.fault),
-                           wheel_rule=args.wheels)
+                           wheel_rule=args.wheels, sensors=args.sensors)
     robot = load_robot(args.robot)
     if args.variation is not None:
         from twosr_mpc.config.variation import sample_robot
