@@ -42,9 +42,15 @@ def test_the_camera_runs_from_the_command_line(cli, tmp_path):
         code, stdout, _ = cli("solve", "--case", "paper-1", "--planner", "greedy", "--max-time",
                               SHORT_S, "--sensors", sensors, "--json", str(path))
         assert code == 1 and "paper-1" in stdout
-        out[sensors] = json.loads(path.read_text())["trajectory"]
-    assert out["ideal"]["q"][0] == out["paper"]["q"][0]  # the same true start
-    assert out["ideal"]["v"] != out["paper"]["v"]
+        out[sensors] = json.loads(path.read_text())
+        assert out[sensors]["sensors"] == sensors
+    ideal, paper = out["ideal"], out["paper"]
+    assert ideal["trajectory"]["q"][0] == paper["trajectory"]["q"][0]  # the same true start
+    assert ideal["trajectory"]["v"] != paper["trajectory"]["v"]
+    # the exact configuration has no estimation error; the camera's estimate has some
+    assert all(v == 0.0 for part in ideal["estimation"].values() for v in part.values())
+    assert all(v > 0.0 for v in paper["estimation"]["rms"].values())
+    assert paper["estimated_final_error"] != paper["final_error"]
 
 
 #: Steps of a Case-1 bend of VSS1 (molten, VSS2 solid) in the skid test.

@@ -50,6 +50,8 @@ _STRING_KEYS = ("status", "planner", "model", "plant", "robot")
 _TASK_KEYS = ("name", "start", "target")
 _FINAL_ERROR_KEYS = ("position_m", "orientation_rad", "curvature_per_m")
 _COMPUTE_KEYS = ("total_s", "steps", "per_step_p50_s", "per_step_p95_s", "max_s")
+#: The parts of ``estimation`` (each a dict of :data:`_FINAL_ERROR_KEYS`).
+_ESTIMATION_PARTS = ("rms", "final")
 #: The trajectory's keys other than the plant's telemetry.
 _TRAJECTORY_KEYS = ("t", "q", "sigma", "stiffness", "v", "wheel_speed_rad_s")
 #: Widths of the telemetry the thermal plant records (any other telemetry: any width).
@@ -130,6 +132,9 @@ class RunResult:
     final_error: TaskError = field(default_factory=lambda: TaskError(math.nan, math.nan, math.nan))
     wall_s: float | None = None
     stored_compute: ComputeStats | None = None
+    sensors: str = "ideal"
+    estimated_final_error: TaskError | None = None
+    estimation: dict[str, dict[str, float]] | None = None
 
     @property
     def sigma(self) -> np.ndarray:
@@ -203,6 +208,11 @@ class RunResult:
             "saturated_steps": self.saturated_steps,
             "planner_status": dict(self.planner_status),
             "compute": compute,
+            "sensors": self.sensors,
+            "estimated_final_error": (None if self.estimated_final_error is None
+                                      else self.estimated_final_error.as_dict()),
+            "estimation": None if self.estimation is None else {
+                part: dict(values) for part, values in self.estimation.items()},
             "trajectory": traj,
         }
 
@@ -246,6 +256,13 @@ class RunResult:
             planner_status={str(k): int(v) for k, v in data["planner_status"].items()},
             final_error=TaskError(*(_float_or_nan(err[k]) for k in _FINAL_ERROR_KEYS)),
             wall_s=None if comp.get("wall_s") is None else float(comp["wall_s"]),
+            sensors=str(data.get("sensors", "ideal")),
+            estimated_final_error=None if data.get("estimated_final_error") is None else
+            TaskError(*(_float_or_nan(data["estimated_final_error"][k])
+                        for k in _FINAL_ERROR_KEYS)),
+            estimation=None if data.get("estimation") is None else {
+                part: {k: float(data["estimation"][part][k]) for k in _FINAL_ERROR_KEYS}
+                for part in _ESTIMATION_PARTS},
             stored_compute=ComputeStats(
                 total_s=float(comp["total_s"]), steps=int(comp["steps"]),
                 per_step_p50_s=float(comp["per_step_p50_s"]),
@@ -463,6 +480,21 @@ def validate(data: Any) -> None:
     _keys(err, _FINAL_ERROR_KEYS, "result['final_error']")
     for key in _FINAL_ERROR_KEYS:
         _number(err[key], f"final_error {key}", nullable=True)
+    # written since the camera (older results have none of these)
+    if not isinstance(data.get("sensors", "ideal"), str):
+        raise InputError(f"result sensors must be a string, got {short_repr(data['sensors'])}")
+    est = data.get("estimated_final_error")
+    if est is not None:
+        _keys(est, _FINAL_ERROR_KEYS, "result['estimated_final_error']")
+        for key in _FINAL_ERROR_KEYS:
+            _number(est[key], f"estimated_final_error {key}", nullable=True)
+    estimation = data.get("estimation")
+    if estimation is not None:
+        _keys(estimation, _ESTIMATION_PARTS, "result['estimation']")
+        for part in _ESTIMATION_PARTS:
+            _keys(estimation[part], _FINAL_ERROR_KEYS, f"result['estimation']['{part}']")
+            for key in _FINAL_ERROR_KEYS:
+                _number(estimation[part][key], f"estimation {part} {key}")
     _number(data["heater_energy_j"], "result heater_energy_j")
     hs = data["heater_switches"]
     if not (isinstance(hs, (list, tuple)) and len(hs) == 2):

@@ -82,6 +82,23 @@ def _weighted_error(robot: Robot, q: np.ndarray, target: np.ndarray) -> float:
     return float(np.linalg.norm(np.asarray(robot.weights) * error_vector(q, target)))
 
 
+def _estimation_error(q_hat: np.ndarray, q: np.ndarray) -> tuple[float, float, float]:
+    """How far the estimate is from the truth: position (Euclidean), heading (wrapped), the
+    larger curvature error."""
+    e = task_error(q_hat, q)
+    return (e.position_m, e.orientation_rad, e.curvature_per_m)
+
+
+def _estimation_summary(errors: list[tuple[float, float, float]]) -> dict[str, dict[str, float]]:
+    """The estimate's RMS error over the run and its error at the end, per kind of
+    coordinate."""
+    arr = np.asarray(errors, dtype=float)
+    names = ("position_m", "orientation_rad", "curvature_per_m")
+    rms = np.sqrt(np.mean(arr**2, axis=0))
+    return {"rms": {k: float(v) for k, v in zip(names, rms, strict=True)},
+            "final": {k: float(v) for k, v in zip(names, arr[-1], strict=True)}}
+
+
 def run(controller: Controller, task: Task, plant: Plant,
         max_time_s: float = DEFAULT_MAX_TIME_S, watchdog: WatchdogOptions | None = None,
         max_wall_s: float | None = None, estimator: Estimator | None = None) -> RunResult:
@@ -116,6 +133,7 @@ def run(controller: Controller, task: Task, plant: Plant,
     x = estimator.reset(task, y)
     truth = plant.stiffness  # the plant's, for the success check and the record only
     ts, qs, stiff = [y.t_s], [plant.q.copy()], [truth]
+    est_errors = [_estimation_error(x.q, plant.q)]
     tele = {k: [v] for k, v in plant.telemetry().items()}
     vs: list[np.ndarray] = []
     omegas: list[np.ndarray] = []
@@ -156,6 +174,7 @@ def run(controller: Controller, task: Task, plant: Plant,
         omegas.append(plant.last_omega)
         ts.append(y.t_s)
         qs.append(plant.q.copy())
+        est_errors.append(_estimation_error(x.q, plant.q))
         truth = plant.stiffness
         stiff.append(truth)
         for k, v in plant.telemetry().items():
@@ -190,4 +209,7 @@ def run(controller: Controller, task: Task, plant: Plant,
         true_robot=variation_values(robot, controller.robot),
         planner_status=planner_status,
         final_error=task_error(qs[-1], target),
+        sensors=str(getattr(getattr(plant, "options", None), "sensors", "ideal")),
+        estimated_final_error=task_error(x.q, target),
+        estimation=_estimation_summary(est_errors),
     )
