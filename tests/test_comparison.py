@@ -97,3 +97,26 @@ def test_the_bench_summary_carries_the_comparison():
     assert "| paper | faster greedy | 3 |" in text
     alone = summarise([r for r in ROWS if r["planner"] != "mpc"])
     assert "against the greedy baselines" not in alone
+
+
+def test_runs_under_the_camera_pair_only_with_runs_under_the_camera():
+    from twosr_mpc.analysis.comparison import pair_runs
+
+    rows = [row("paper-a", "greedy", 300.0), row("paper-a", "mpc", 150.0),
+            {**row("paper-a", "mpc", 160.0), "sensors": "paper"},
+            {**row("paper-a", "greedy", 310.0), "sensors": "paper"}]
+    pairs = pair_runs(rows)
+    assert len(pairs) == 2  # rows without the column are the ideal sensors'
+    by_sensors = {key[-1]: group for key, group in pairs.items()}
+    assert by_sensors["ideal"]["mpc"]["task_time_s"] == 150.0
+    assert by_sensors["paper"]["greedy"]["task_time_s"] == 310.0
+
+
+def test_the_key_of_a_run_keeps_its_old_form_with_the_ideal_sensors(robot):
+    from twosr_mpc.analysis.bench import BenchRun
+    from twosr_mpc.config.suites import find_case
+
+    task = find_case("paper-1", robot)
+    ideal, camera = BenchRun(task, "mpc"), BenchRun(task, "mpc", sensors="paper")
+    assert "sensors" not in ideal.key  # rows of earlier sweeps resume
+    assert camera.key.replace("|sensors=paper", "") == ideal.key

@@ -193,6 +193,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="bench-out", metavar="DIR",
                    help="output directory: runs.jsonl, runs.csv, summary.md (default bench-out)")
     b.add_argument("--robot", metavar="FILE", help="robot TOML file (default: the prototype)")
+    b.add_argument("--sensors", default=SENSOR_PROFILES[0], choices=SENSOR_PROFILES,
+                   help="what measures the configuration: ideal (default) or paper, the "
+                        "camera (its noise seeded with each run's seed)")
     b.add_argument("--variations", type=int, default=0, metavar="N",
                    help="also run every task on N true robots sampled from the robot file's "
                         "[variation] table (seeds 0 .. N-1; default 0: the robot file's own)")
@@ -474,7 +477,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     n_runs = len(tasks) * args.seeds * len(planners) * len(robots)
     if n_runs > MAX_BENCH_RUNS:
         raise InputError(f"the sweep would have {n_runs} runs, more than {MAX_BENCH_RUNS}")
-    runs = [BenchRun(task, planner, seed, args.model, args.slip, variation, oracle)
+    runs = [BenchRun(task, planner, seed, args.model, args.slip, variation, oracle, args.sensors)
             for task in tasks for seed in range(args.seeds) for planner in planners
             for variation, oracle in robots]
     if client is not None:

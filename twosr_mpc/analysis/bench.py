@@ -60,7 +60,8 @@ RUNS_JSONL, RUNS_CSV, SUMMARY_MD = "runs.jsonl", "runs.csv", "summary.md"
 #: model and slip, the lower bound on its task time and the ratio to it, and the rest from
 #: :meth:`~twosr_mpc.loop.result.RunResult.summary`.
 COLUMNS = (
-    "key", "task", "planner", "seed", "model", "slip", "variation", "oracle", "success",
+    "key", "task", "planner", "seed", "model", "slip", "variation", "oracle", "sensors",
+    "success",
     "status", "task_time_s", "lower_bound_s", "ratio_to_bound", "switches", "heater_switches",
     "heater_switches_max", "part_molten_moves", "heater_energy_j", "final_position_m",
     "final_orientation_rad", "final_curvature_per_m", "compute_p50_s", "compute_p95_s",
@@ -77,7 +78,9 @@ class BenchRun:
 
     ``variation``: the plant's robot is :func:`~twosr_mpc.config.variation.sample_robot` of the
     robot file with this seed (``None``: the robot file's own). ``oracle``: the controller is
-    given the plant's robot as its model (else the robot file's).
+    given the plant's robot as its model (else the robot file's). ``sensors``: what measures the
+    configuration (:data:`~twosr_mpc.plants.thermal.SENSOR_PROFILES`; the camera's noise is
+    seeded with ``seed``).
     """
 
     task: Task
@@ -87,6 +90,7 @@ class BenchRun:
     slip: float = 0.0
     variation: int | None = None
     oracle: bool = False
+    sensors: str = "ideal"
 
     @property
     def key(self) -> str:
@@ -98,6 +102,7 @@ class BenchRun:
         digest = hashlib.sha1(repr((tuple(t.start), tuple(t.target), tol)).encode()).hexdigest()
         robot = "" if self.variation is None else f"|variation={int(self.variation)}"
         robot += "|oracle" if self.oracle else ""
+        robot += "" if self.sensors == "ideal" else f"|sensors={self.sensors}"  # older keys kept
         return (f"{t.name}|{self.planner}|{self.model}|seed={int(self.seed)}"
                 f"|slip={float(self.slip)!r}{robot}|{digest[:10]}")
 
@@ -123,7 +128,8 @@ def run_one(run: BenchRun, robot_path: str | None = None) -> dict:
     with _RUN_LOCK:
         robot = _robot(robot_path)
         true = robot if run.variation is None else sample_robot(robot, int(run.variation))
-        plant = ThermalPlant(true, run.model, PlantOptions(slip_sigma=run.slip, seed=run.seed))
+        plant = ThermalPlant(true, run.model, PlantOptions(slip_sigma=run.slip, seed=run.seed,
+                                                           sensors=run.sensors))
         controller = make_planner(run.planner, true if run.oracle else robot, run.model,
                                   dt_s=plant.dt_s)
         t0 = time.perf_counter()
@@ -134,7 +140,7 @@ def run_one(run: BenchRun, robot_path: str | None = None) -> dict:
     time_s = summary["task_time_s"]
     row = {**summary, "key": run.key, "seed": int(run.seed), "slip": float(run.slip),
            "variation": None if run.variation is None else int(run.variation),
-           "oracle": bool(run.oracle), "lower_bound_s": lb,
+           "oracle": bool(run.oracle), "sensors": run.sensors, "lower_bound_s": lb,
            "ratio_to_bound": time_s / lb if time_s is not None and lb > 0 else None}
     return {col: row[col] for col in COLUMNS}
 
@@ -151,7 +157,7 @@ def _error_row(run: BenchRun, exc: BaseException) -> dict:
     so a resumed sweep tries it again."""
     row: dict[str, Any] = dict.fromkeys(COLUMNS)
     row.update(key=run.key, task=run.task.name, planner=run.planner, seed=int(run.seed),
-               model=run.model, slip=float(run.slip), success=False,
+               model=run.model, slip=float(run.slip), sensors=run.sensors, success=False,
                status=f"error: {type(exc).__name__}: {exc}".splitlines()[0], planner_status={})
     return row
 
@@ -366,9 +372,13 @@ def summarise(rows: list[dict]) -> str:
     baseline (the per-task faster greedy, then each greedy alone) per group of tasks
     (:func:`twosr_mpc.analysis.comparison.comparison_table`)."""
     groups: dict[tuple, list[dict]] = {}
+    def model_of(r: dict) -> str:  # the model, and the camera when it measured
+        sensors = r.get("sensors") or "ideal"
+        return r["model"] if sensors == "ideal" else f"{r['model']}, {sensors} sensors"
+
     for row in rows:
-        groups.setdefault((row["planner"], row["model"], row["slip"]), []).append(row)
-    greedy = {(r["task"], r["seed"], r["model"], r["slip"]): r for r in rows
+        groups.setdefault((row["planner"], model_of(row), row["slip"]), []).append(row)
+    greedy = {(r["task"], r["seed"], model_of(r), r["slip"]): r for r in rows
               if r["planner"] == "greedy" and r.get("success")}
     lines = [
         "| planner | model | slip | runs | success | median time (s) | mean time (s) "
@@ -380,7 +390,7 @@ def summarise(rows: list[dict]) -> str:
         ok = [r for r in rs if r.get("success")]
         times = [r["task_time_s"] for r in ok]
         to_greedy = [r["task_time_s"] / g["task_time_s"] for r in ok
-                     if (g := greedy.get((r["task"], r["seed"], r["model"], r["slip"])))
+                     if (g := greedy.get((r["task"], r["seed"], model_of(r), r["slip"])))
                      and g["task_time_s"] > 0]
         bound = [r["ratio_to_bound"] for r in ok if r.get("ratio_to_bound") is not None]
         switches = [r["switches"] for r in rs if r.get("switches") is not None]

@@ -33,18 +33,19 @@ BASELINES = (FASTER_GREEDY, *GREEDY_PLANNERS)
 #: Slack (s) below which the MPC counts as no slower than the baseline (floating point).
 SLOWER_SLACK_S = 1e-6
 
-Key = tuple[str, Any, str, float, Any, bool]
+Key = tuple[str, Any, str, float, Any, bool, str]
 
 
 def _key(row: Mapping[str, Any]) -> Key:
-    """A run's pairing key: task, seed, model, slip, true robot (variation) and whether the
-    controller had the true robot (oracle)."""
+    """A run's pairing key: task, seed, model, slip, true robot (variation), whether the
+    controller had the true robot (oracle) and the sensors (rows of earlier sweeps: ideal)."""
     return (row["task"], row["seed"], row.get("model", ""), row.get("slip", 0.0),
-            row.get("variation"), bool(row.get("oracle", False)))
+            row.get("variation"), bool(row.get("oracle", False)),
+            str(row.get("sensors") or "ideal"))
 
 
 def pair_runs(rows: Iterable[Mapping[str, Any]]) -> dict[Key, dict[str, Mapping[str, Any]]]:
-    """The rows by (task, seed, model, slip, variation, oracle), then by planner."""
+    """The rows by (task, seed, model, slip, variation, oracle, sensors), then by planner."""
     pairs: dict[Key, dict[str, Mapping[str, Any]]] = {}
     for r in rows:
         pairs.setdefault(_key(r), {})[r["planner"]] = r
