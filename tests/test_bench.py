@@ -138,7 +138,7 @@ def test_thread_pool_executor_and_seeds(tmp_path, suite_file, robot):
 @pytest.mark.closed_loop
 def test_row_is_the_results_own_summary(monkeypatch, suite_file, robot):
     """run_one takes its row from RunResult.summary, adding only the run's key, seed, slip,
-    true robot (variation, oracle) and the lower bound."""
+    true robot (variation, oracle), sensors and the lower bound."""
     seen = []
     real = RunResult.summary
     monkeypatch.setattr(RunResult, "summary", lambda self: seen.append(self) or real(self))
@@ -150,8 +150,8 @@ def test_row_is_the_results_own_summary(monkeypatch, suite_file, robot):
     assert {k: row[k] for k in summary if k in COLUMNS} == {
         k: v for k, v in summary.items() if k in COLUMNS}
     assert set(COLUMNS) - set(SUMMARY_KEYS) == {"key", "seed", "slip", "variation", "oracle",
-                                                "lower_bound_s", "ratio_to_bound"}
-    assert row["variation"] is None and row["oracle"] is False
+                                                "sensors", "lower_bound_s", "ratio_to_bound"}
+    assert row["variation"] is None and row["oracle"] is False and row["sensors"] == "ideal"
     assert row["part_molten_moves"] == 0
     assert (row["key"], row["seed"], row["slip"]) == (run.key, 3, 0.01)
     assert row["wall_s"] == res.wall_s > 0 and row["success"]
