@@ -36,7 +36,12 @@ import numpy as np
 
 from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
 from twosr_mpc.config.tasks import Task, error_vector, task_error
-from twosr_mpc.controllers.confidence import confidently_within, deadband, q_sigma
+from twosr_mpc.controllers.confidence import (
+    DECISION_Z,
+    confidently_within,
+    deadband,
+    q_sigma,
+)
 from twosr_mpc.errors import InputError, require_number
 from twosr_mpc.loop.interfaces import Command, Estimate
 from twosr_mpc.model.kinematics import get_kinematics
@@ -163,6 +168,7 @@ class _Greedy:
         self._pending: Mode | None = None
         self._iterations = 0
         self._sigma = np.zeros(5)  # the estimate's standard deviations (zero: exact)
+        self._cov: np.ndarray | None = None  # and its covariance (None: exact)
 
     def reset(self, task: Task) -> None:
         """Prepare for a new task: the robot rigid, no transition pending, the iteration count
@@ -249,6 +255,7 @@ class _Greedy:
             raise RuntimeError(f"{type(self).__name__}.make_step called before reset(task)")
         q = np.asarray(y.q, dtype=float)
         self._sigma = q_sigma(y.q_covariance)
+        self._cov = None if y.q_covariance is None else np.asarray(y.q_covariance, dtype=float)
         if confidently_within(q, self._task.target_q, self._sigma, self._task.tol(self.robot)):
             self._mode, self._pending = RIGID, None
             return Command(RIGID, np.zeros(5), info={"phase": "lock"})
@@ -304,10 +311,22 @@ class GreedyPlanner(_Greedy):
         return float(np.linalg.norm(self._error(np.asarray(q, dtype=float))))
 
     def moves(self, q: np.ndarray, proposal: Proposal) -> bool:
-        """Line 12: whether the mode still moves the robot, ``|q - q*| > still_distance``."""
-        return proposal.feasible and float(
-            np.linalg.norm(proposal.q_next - np.asarray(q, dtype=float))
-        ) > self.options.still_distance
+        """Line 12: whether the mode still moves the robot, ``|q - q*| > still_distance``. On an
+        estimate it must also move it towards the target by more than the estimate can tell:
+        the step's predicted decrease of the distance, ``e . dq / |e|``, above ``DECISION_Z``
+        of its own standard deviation, ``sqrt(dq' P dq) / |e|`` (a step across the error, such
+        as a Case-3 bend against curvature errors of opposite signs, is still)."""
+        q = np.asarray(q, dtype=float)
+        dq = proposal.q_next - q
+        if not (proposal.feasible and float(np.linalg.norm(dq)) > self.options.still_distance):
+            return False
+        if self._cov is None:
+            return True
+        e = self._error(q)
+        norm = float(np.linalg.norm(e))
+        if norm == 0.0:
+            return False
+        return float(e @ dq) > DECISION_Z * math.sqrt(max(float(dq @ self._cov @ dq), 0.0))
 
     def _choose(self, q: np.ndarray, current: Mode) -> tuple[Mode, Proposal] | None:
         proposals = {mode: self.propose(q, mode) for mode in MODES}
