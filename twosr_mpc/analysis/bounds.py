@@ -191,6 +191,7 @@ __all__ = [
     "rigid_twist_vertices",
     "task_time_lower_bound",
     "differential_time_lower_bound",
+    "differential_step_count",
 ]
 
 #: Directions of the LP grid for the rigid body's speed (the maximum is inflated by
@@ -774,6 +775,22 @@ def task_time_lower_bound(task: Task, robot: Robot, model: str = "exact",
                       reshape_any, binding, model, text)
 
 
+def differential_step_count(task: Task, robot: Robot) -> int | None:
+    """``n_D`` (module docstring, two segments): the least number of steps with one segment
+    molten and the other fully solid that the exact model needs to change ``kappa1 - kappa2``
+    as the task asks; ``None`` when the task does not change both curvatures by amounts that
+    differ by more than twice the curvature tolerance."""
+    tol = task.tol(robot).curvature_per_m
+    s, t = task.start_q, task.target_q
+    if not all(abs(t[3 + j] - s[3 + j]) > tol for j in (0, 1)):
+        return None
+    gap = abs((t[3] - t[4]) - (s[3] - s[4])) - 2.0 * tol
+    if gap <= 0.0:
+        return None
+    rate = max(curvature_rate_limit(robot, j) for j in (0, 1))
+    return max(1, math.ceil(gap / (rate * CONTROL_PERIOD_S) - 1e-9))
+
+
 def differential_time_lower_bound(task: Task, robot: Robot, model: str = "exact",
                                   segments: str = "nodal") -> float:
     """``T_differential`` (s): the bound of a task whose two curvatures must both change, by
@@ -789,16 +806,10 @@ def differential_time_lower_bound(task: Task, robot: Robot, model: str = "exact"
     """
     if check_model(model) != "exact":
         return 0.0
-    tol = task.tol(robot).curvature_per_m
-    s, t = task.start_q, task.target_q
-    if not all(abs(t[3 + j] - s[3 + j]) > tol for j in (0, 1)):
-        return 0.0
-    gap = abs((t[3] - t[4]) - (s[3] - s[4])) - 2.0 * tol
-    if gap <= 0.0:
+    n_d = differential_step_count(task, robot)
+    if n_d is None:
         return 0.0
     dt = CONTROL_PERIOD_S
-    rate = max(curvature_rate_limit(robot, j, model) for j in (0, 1))
-    n_d = max(1, math.ceil(gap / (rate * dt) - 1e-9))
     th = thermal_limits(robot, segments)
     middle = min((n_d - 1) * dt + remelt_time_lower_bound(robot, segments), th.solidify_s + dt)
     return max(0.0, th.melt_s + middle + th.solidify_s - THERMAL_SLACK_S)

@@ -44,7 +44,12 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from twosr_mpc.analysis.bounds import THERMAL_SLACK_S, bend_distance, curvature_rate_limit
+from twosr_mpc.analysis.bounds import (
+    THERMAL_SLACK_S,
+    bend_distance,
+    curvature_rate_limit,
+    differential_step_count,
+)
 from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
 from twosr_mpc.config.tasks import Task
 from twosr_mpc.errors import InputError
@@ -99,7 +104,8 @@ class HybridSchedule:
 
 
 def differential_steps(task: Task, robot: Robot) -> int:
-    """``n_D``: the bound's least count of steps with one segment molten and the other solid.
+    """``n_D``: the bound's least count of steps with one segment molten and the other solid
+    (:func:`~twosr_mpc.analysis.bounds.differential_step_count`).
 
     Raises
     ------
@@ -107,14 +113,11 @@ def differential_steps(task: Task, robot: Robot) -> int:
         When the task does not change both curvatures, by amounts that differ by more than
         twice the curvature tolerance (its bound has no differential part).
     """
-    tol = task.tol(robot).curvature_per_m
-    s, t = task.start_q, task.target_q
-    gap = abs((t[3] - t[4]) - (s[3] - s[4])) - 2.0 * tol
-    if not all(abs(t[3 + j] - s[3 + j]) > tol for j in (0, 1)) or gap <= 0.0:
+    n = differential_step_count(task, robot)
+    if n is None:
         raise InputError(f"task {task.name!r} does not change its two curvatures by amounts "
                          f"that differ by more than twice the tolerance: no hybrid plan")
-    rate = max(curvature_rate_limit(robot, j) for j in (0, 1))
-    return max(1, math.ceil(gap / (rate * CONTROL_PERIOD_S) - 1e-9))
+    return n
 
 
 class _Segment:
