@@ -150,12 +150,14 @@ class _Segment:
         """Samples from a cut (rigid set-point from ``state`` on) to the first solid one."""
         return self.run(state, "rigid", lambda k, s: k > 0 and s.stiffness[0] == "rigid")[0]
 
-    def molten_after_cut(self, state: NodalFibreThermal, samples: int) -> bool:
-        """Whether the segment, cut at ``state``, is molten at every one of the next
-        ``samples`` samples (from the cut's own on)."""
+    def molten_between(self, state: NodalFibreThermal, start: int, end: int) -> bool:
+        """Whether the segment, cut at ``state``, is molten at every sample from ``start`` to
+        ``end`` after the cut (``start`` may be negative: the samples before the cut are the
+        caller's)."""
+        first = max(start, 0)
         k, _, _ = self.run(state, "rigid",
-                           lambda k, s: k > samples or s.stiffness[0] != "soft")
-        return k > samples
+                           lambda k, s: k > end or (k >= first and s.stiffness[0] != "soft"))
+        return k > end
 
 
 def _earliest(lo: int, hi: int, ok: Callable[[int], bool]) -> int:
@@ -195,9 +197,9 @@ def _schedule(robot: Robot, first: int, n_single: int, n_joint: int) -> HybridSc
     # each cut as early as keeps its segment molten from the joint bend's first start to its
     # last (a is molten from melt_a on while heated; no cut before single_end can qualify)
     c_a = _earliest(single_end - 1, last,
-                    lambda c: _molten_from(seg, a_states[c], joint - c, last - c))
+                    lambda c: seg.molten_between(a_states[c], joint - c, last - c))
     c_b = _earliest(max(t_b, single_end) - 1, last,
-                    lambda c: _molten_from(seg, b_states[c - t_b], joint - c, last - c))
+                    lambda c: seg.molten_between(b_states[c - t_b], joint - c, last - c))
     a_solid = c_a + seg.solid_after_cut(a_states[c_a])
     b_solid = c_b + seg.solid_after_cut(b_states[c_b - t_b])
     done = max(a_solid, b_solid)
@@ -205,15 +207,6 @@ def _schedule(robot: Robot, first: int, n_single: int, n_joint: int) -> HybridSc
         done_s=done * dt - THERMAL_SLACK_S, first=first, single_steps=n_single,
         joint_steps=n_joint, melt_a_s=melt_a * dt, b_soft_s=t_b * dt, joint_s=joint * dt,
         cut_a_s=c_a * dt, cut_b_s=c_b * dt, a_solid_s=a_solid * dt, b_solid_s=b_solid * dt)
-
-
-def _molten_from(seg: _Segment, cut_state: NodalFibreThermal, start: int, end: int) -> bool:
-    """Whether a segment cut at ``cut_state`` is molten at every sample from ``start`` to
-    ``end`` after the cut (``start`` may be negative: the samples before the cut are the
-    caller's)."""
-    start = max(start, 0)
-    k, sim, _ = seg.run(cut_state, "rigid", lambda k, s: k >= start)
-    return seg.molten_after_cut(sim, end - start) if k == start else False
 
 
 def hybrid_schedule_ceiling(task: Task, robot: Robot) -> HybridSchedule:
