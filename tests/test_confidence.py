@@ -11,6 +11,7 @@ from twosr_mpc.controllers.confidence import (
     DECISION_Z,
     confidently_within,
     deadband,
+    decision_sigma,
     q_sigma,
 )
 
@@ -51,3 +52,16 @@ def test_without_a_covariance_the_plain_rule_holds(robot):
             q, TARGET).within(tol)
     cov = np.diag(SIGMA**2)
     np.testing.assert_allclose(q_sigma(cov), SIGMA)
+
+
+def test_a_curvature_dead_band_is_at_least_the_soft_resolution():
+    cov = np.diag(SIGMA**2)
+    band = decision_sigma(cov, 0.19)
+    # the pose keeps its own sigma; each curvature the larger of its own and the resolution
+    np.testing.assert_allclose(band, [SIGMA[0], SIGMA[1], SIGMA[2], 0.19, 0.19])
+    wide = decision_sigma(np.diag(np.r_[SIGMA[:3], 0.3, 0.1] ** 2), 0.19)
+    np.testing.assert_allclose(wide[3:], [0.3, 0.19])
+    e = np.array([0.0, 0.0, 0.0, 0.3, -0.5])
+    np.testing.assert_array_equal(deadband(e, band), [0.0, 0.0, 0.0, 0.0, -0.5])
+    # the exact configuration: no band at all, whatever the resolution
+    assert not np.any(decision_sigma(None, 0.19))

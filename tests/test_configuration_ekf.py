@@ -39,6 +39,10 @@ NEES_SHARE = 0.90
 THREE_SIGMA_SHARE = 0.99
 #: Late frames give the estimate a zero-latency camera gives, to rounding.
 LATENCY_TOL = 1e-9
+#: The scalar steady state of a soft curvature's sigma against the filter's own, at rest with
+#: every frame: relative, on the median over the frames of the last seconds (the filter's
+#: sigma saw-tooths between frames; the resolution is its value as a frame is applied).
+RESOLUTION_REL = 0.25
 
 
 def _run(robot, seed, latency_s=None, phases=PHASES, drain_s=0.0):
@@ -153,6 +157,31 @@ def test_a_soft_segments_curvature_walks(robot):
     walk = ekf.options.soft_curvature_sigma**2 * DT * steps
     assert ekf.covariance[3, 3] == pytest.approx(var0[0] + walk, rel=1e-9)
     assert ekf.covariance[4, 4] == pytest.approx(var0[1], rel=1e-12)
+
+
+def test_the_soft_curvature_resolution_is_the_filters_steady_state(robot):
+    # a soft VSS1 at rest under the camera for 10 s: its curvature's sigma settles where
+    # soft_curvature_resolution says (the wheels still, so only the walk and the frames act)
+    ekf = ConfigurationEKF(robot, dt_s=DT)
+    cam = Camera(robot, np.random.default_rng(3))
+    ekf.reset(0.0, START, PRIOR_SIGMA)
+    cam.reset(0.0, START)
+    at_frames, t = [], 0.0
+    for k in range(round(10.0 / DT)):
+        t = (k + 1) * DT
+        ekf.predict((1, 0), np.zeros(4), DT, soft=(True, False))
+        frames = cam.step(t, START)
+        for f in frames:
+            ekf.correct(f)
+        if frames and t > 5.0:
+            at_frames.append(float(np.sqrt(ekf.covariance[3, 3])))
+    resolution = ekf.soft_curvature_resolution()
+    assert 0.0 < resolution < robot.tolerances.curvature_per_m / 4.0
+    assert np.median(at_frames) == pytest.approx(resolution, rel=RESOLUTION_REL)
+    # a rigid segment's curvature is known far better, and the walk is what makes the difference
+    assert np.sqrt(ekf.covariance[4, 4]) < resolution / 3.0
+    still = ConfigurationEKF(robot, options=ConfigurationEKFOptions(soft_curvature_sigma=0.0))
+    assert still.soft_curvature_resolution() == 0.0
 
 
 def test_bad_filter_input_is_refused(robot):

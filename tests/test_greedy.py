@@ -260,3 +260,31 @@ def test_cli_solves_with_each_greedy_planner(cli, tmp_path, planner):
     assert f"[{planner} planner, paper model]" in stdout
     data = json.loads(out.read_text())
     assert data["planner"] == planner and data["mode_sequence"] == AUTHORS_SEQUENCES["paper-1"]
+
+
+#: An estimate's covariance near the target, the shape rigid: the pose and the curvatures well
+#: known (sigma 0.1 mm, 1 mrad, 0.02 1/m), and the estimator's resolution of a soft curvature.
+KNOWN_COV = np.diag(np.square([1e-4, 1e-4, 1e-3, 0.02, 0.02]))
+SOFT_RESOLUTION = 0.19
+
+
+@pytest.mark.parametrize(("kappa_error", "melts"), [(0.3, False), (0.5, True)])
+def test_on_an_estimate_greedy_melts_only_for_an_error_a_bend_could_see(robot, kappa_error,
+                                                                         melts):
+    """A rigid segment's curvature error within DECISION_Z of the soft resolution is not worth
+    a heating cycle: the bend could not see it (chasing such errors, greedy melted each segment
+    in turn to the time limit on paper-3). With the exact configuration Algorithm 1 chases
+    every error, as the paper's does. Here VSS2 has just been bent to its target and 3 mm of
+    position are left: Algorithm 1's plain distance prefers bending VSS1 to driving."""
+    task = Task.from_arrays("t", [0, 0, 0, 0, 0], [0.003, 0.0, 0.0, kappa_error, 0.0], robot)
+    before = np.array([0.003, 0.0, 0.0, 0.0, -3.0])  # VSS2 3 1/m short, the pose on target
+    after = np.array([0.0, 0.0, 0.0, 0.0, 0.0])      # VSS2 on target, 3 mm to drive
+    vss2_soft = ("rigid", "soft")
+    for cov, expect in ((None, (1, 0)), (KNOWN_COV, (1, 0) if melts else RIGID)):
+        planner = GreedyPlanner(robot)
+        planner.reset(task)
+        extra = {} if cov is None else {"q_covariance": cov,
+                                        "soft_curvature_sigma": SOFT_RESOLUTION}
+        assert planner.make_step(Estimate(0.0, before, RIGID_STATE, **extra)).sigma == (0, 1)
+        u = planner.make_step(Estimate(1.0, after, vss2_soft, **extra))
+        assert u.sigma == expect and u.info.get("phase") == "wait" and not np.any(u.v)

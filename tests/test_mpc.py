@@ -363,6 +363,40 @@ def test_a_bend_under_way_is_judged_where_it_will_rest(robot, kappa, coast, done
     assert bend1 is False
 
 
+@pytest.mark.parametrize(("kappa", "sigma", "stiffness", "done"), [
+    (14.5, 0.0, "soft", True),     # 0.5 short, exact: within the margin (0.9)
+    (14.5, 0.19, "soft", True),    # 0.5 + 2 x 0.19 = 0.88: within it with confidence
+    (14.5, 0.25, "soft", False),   # 0.5 + 2 x 0.25 = 1.00: not confidently: bend on
+    (14.05, 0.02, "rigid", True),  # a rigid segment: 0.95 + 2 x 0.02 within the tolerance
+    (14.05, 0.05, "rigid", False),  # 0.95 + 2 x 0.05 beyond it: it needs a bend
+])
+def test_on_an_estimate_a_segment_at_rest_is_done_only_with_confidence(robot, kappa, sigma,
+                                                                       stiffness, done):
+    """On an estimate a curvature at rest is done once its error plus DECISION_Z of its
+    standard deviation is within the margin (the tolerance itself for a segment that is not
+    soft); with the exact configuration, the plain rule."""
+    planner = MPCPlanner(robot)
+    planner.reset(_short_task(robot))  # target curvatures (15, 0), tolerance 1 1/m
+    planner._sigma = np.array([0.0, 0.0, 0.0, sigma, 0.0])
+    q = np.array([0.26, 0.25, 0.1, kappa, 0.0])
+    (bend0, bend1), _ = planner._needs(q, (stiffness, "rigid"))
+    assert bend0 is (not done)
+    assert bend1 is False
+
+
+def test_on_an_estimate_the_pose_is_done_only_with_confidence(robot):
+    """The pose is done once its error plus DECISION_Z sigma is within the pose margin (half
+    the tolerances, 1 mm and 0.01 rad)."""
+    planner = MPCPlanner(robot)
+    task = _short_task(robot)
+    planner.reset(task)
+    q = task.target_q.copy()
+    q[0] -= 0.0007  # 0.7 mm off in x
+    assert planner._needs(q, ("rigid", "rigid"))[1] is False
+    planner._sigma = np.array([1e-4, 2e-4, 0.0, 0.0, 0.0])  # 0.7 + 2 x 0.2 mm > 1 mm
+    assert planner._needs(q, ("rigid", "rigid"))[1] is True
+
+
 @pytest.mark.parametrize(("kappa", "done"), [
     ((12.86, -1.42), False),  # rests 1.40 and 0.68 short: one within the margin, bend both on
     ((13.40, -0.90), False),  # rests 0.86 and 0.16 short: within the margin, but not centred

@@ -4,6 +4,8 @@ nothing."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -139,3 +141,28 @@ def test_a_segment_kept_warm_is_estimated_rigid_throughout(robot):
         x = est.make_step(u, y)
         assert x.stiffness == ("rigid", "rigid") == plant.stiffness
     assert np.all(plant.thermal.measured_c > robot.thermal.warm_setpoint_c - 1.0)
+
+
+def test_under_the_camera_the_estimate_carries_its_covariance_and_resolution(robot):
+    """Without a configuration in the reading (the camera), the estimator runs the filter from
+    the task's start: the estimate has a covariance and the filter's resolution of a soft
+    curvature; with the exact configuration, neither."""
+    from twosr_mpc.estimators.configuration import ConfigurationEKF
+    from twosr_mpc.model.camera import Camera
+
+    task = find_case("paper-2", robot)
+    q = np.asarray(task.start_q, dtype=float)
+    sim = FibreThermal(robot)
+    exact = SensorEstimator(robot)
+    x = exact.reset(task, _measure(robot, sim, 0.0, q))
+    assert x.q_covariance is None and x.soft_curvature_sigma == 0.0
+    cam = Camera(robot, np.random.default_rng(0))
+    cam.reset(0.0, q)
+    y0 = dataclasses.replace(_measure(robot, sim, 0.0, q), q=None,
+                             frames=tuple(cam.step(0.0, q)))
+    est = SensorEstimator(robot)
+    x = est.reset(task, y0)
+    assert x.q_covariance is not None and np.all(np.diag(x.q_covariance) > 0)
+    assert x.soft_curvature_sigma == pytest.approx(
+        ConfigurationEKF(robot).soft_curvature_resolution(), rel=1e-12)
+    assert x.soft_curvature_sigma > 0

@@ -6,7 +6,12 @@ Under the camera the configuration is an estimate with a covariance
 so that the comparison stays fair, with ``z`` = :data:`DECISION_Z` standard deviations:
 
 * **an error within the noise is not acted on** (:func:`deadband`): a coordinate whose error is
-  within ``z sigma`` of zero counts as zero error, since the estimate cannot tell it from zero;
+  within ``z sigma`` of zero counts as zero error, since the estimate cannot tell it from zero.
+  For a curvature sigma is at least the estimator's resolution of a soft curvature
+  (:attr:`~twosr_mpc.loop.interfaces.Estimate.soft_curvature_sigma`), even while the segment is
+  rigid and its curvature well known: only a bend can change it, and an error the bend could
+  not see is not worth a heating cycle (chasing one, greedy melted each segment in turn for
+  ever on paper-3);
 * **within tolerance only with confidence** (:func:`confidently_within`): each part of the
   task error plus ``z`` of its standard deviation within its tolerance.
 
@@ -22,7 +27,7 @@ import numpy as np
 from twosr_mpc.config.params import Tolerances
 from twosr_mpc.config.tasks import error_vector, task_error
 
-__all__ = ["DECISION_Z", "deadband", "confidently_within", "q_sigma"]
+__all__ = ["DECISION_Z", "deadband", "confidently_within", "q_sigma", "decision_sigma"]
 
 #: Standard deviations of an estimate a decision keeps as its margin (one-sided 97.7 % for a
 #: normal error).
@@ -34,6 +39,16 @@ def q_sigma(covariance: np.ndarray | None) -> np.ndarray:
     if covariance is None:
         return np.zeros(5)
     return np.sqrt(np.clip(np.diag(np.asarray(covariance, dtype=float)), 0.0, None))
+
+
+def decision_sigma(covariance: np.ndarray | None, soft_curvature_sigma: float = 0.0) -> np.ndarray:
+    """The standard deviations a dead-band uses, shape (5,): each coordinate's
+    (:func:`q_sigma`), the curvatures' at least ``soft_curvature_sigma``. Zeros without a
+    covariance (the exact configuration)."""
+    s = q_sigma(covariance)
+    if covariance is not None:
+        s[3:] = np.maximum(s[3:], float(soft_curvature_sigma))
+    return s
 
 
 def deadband(e: np.ndarray, sigma: np.ndarray, z: float = DECISION_Z) -> np.ndarray:

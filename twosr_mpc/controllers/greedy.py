@@ -40,6 +40,7 @@ from twosr_mpc.controllers.confidence import (
     DECISION_Z,
     confidently_within,
     deadband,
+    decision_sigma,
     q_sigma,
 )
 from twosr_mpc.errors import InputError, require_number
@@ -169,6 +170,7 @@ class _Greedy:
         self._iterations = 0
         self._sigma = np.zeros(5)  # the estimate's standard deviations (zero: exact)
         self._cov: np.ndarray | None = None  # and its covariance (None: exact)
+        self._band = np.zeros(5)  # the dead-band's sigmas (decision_sigma)
 
     def reset(self, task: Task) -> None:
         """Prepare for a new task: the robot rigid, no transition pending, the iteration count
@@ -189,7 +191,7 @@ class _Greedy:
         if self._task is None:
             raise RuntimeError(f"{type(self).__name__} used before reset(task)")
         e = error_vector(q, self._task.target_q)
-        return deadband(e, self._sigma) if np.any(self._sigma) else e
+        return deadband(e, self._band) if np.any(self._band) else e
 
     def propose(self, q: np.ndarray, mode: Mode, weights: np.ndarray | None = None) -> Proposal:
         """The step proposed in one mode: ``(W J)^+ W lambda e`` over the mode's input columns
@@ -256,6 +258,7 @@ class _Greedy:
         q = np.asarray(y.q, dtype=float)
         self._sigma = q_sigma(y.q_covariance)
         self._cov = None if y.q_covariance is None else np.asarray(y.q_covariance, dtype=float)
+        self._band = decision_sigma(y.q_covariance, y.soft_curvature_sigma)
         if confidently_within(q, self._task.target_q, self._sigma, self._task.tol(self.robot)):
             self._mode, self._pending = RIGID, None
             return Command(RIGID, np.zeros(5), info={"phase": "lock"})

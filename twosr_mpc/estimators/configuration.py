@@ -59,7 +59,10 @@ class ConfigurationEKFOptions:
     soft_curvature_sigma : float
         Random walk of a soft segment's curvature, 1/m per square-root second: what the
         kinematics do not explain while the alloy is molten (its own elasticity, the slack the
-        paper reports). ASSUMPTION.
+        paper reports). ASSUMPTION. It sets how finely a soft curvature can be known
+        (:meth:`ConfigurationEKF.soft_curvature_resolution`, 0.19 1/m with the paper profile):
+        a bend can end confidently within a curvature tolerance only if twice that resolution
+        is well inside it, which 2 1/m per square-root second (0.59 1/m) was not.
     initial_sigma : tuple of 5 floats or None
         The prior's standard deviations at :meth:`ConfigurationEKF.reset` when it is given none;
         ``None``: the camera's own (position, heading) and the constant-curvature fit's
@@ -71,7 +74,7 @@ class ConfigurationEKFOptions:
 
     encoder_sigma_rad_s: float | None = None
     wheel_slip_rel: float = 0.05
-    soft_curvature_sigma: float = 2.0
+    soft_curvature_sigma: float = 0.5
     initial_sigma: tuple[float, float, float, float, float] | None = None
     history_s: float = 0.5
 
@@ -204,6 +207,27 @@ class ConfigurationEKF:
     def covariance(self) -> np.ndarray:
         """Its covariance, shape (5, 5)."""
         return self._history[-1].p.copy()
+
+    def soft_curvature_resolution(self) -> float:
+        """The standard deviation this filter settles to on a soft segment's curvature at
+        rest, as the planners see it (1/m): the finest a bend can be judged while the alloy is
+        molten.
+
+        The scalar steady state of the curvature's random walk (``q`` =
+        ``soft_curvature_sigma**2``) corrected every ``T = 1 / (rate (1 - drop))`` seconds by a
+        frame whose curvature has the variance ``r = (sigma_angle / l)**2`` (the LU marker's
+        angle over the segment's length; the body's heading is known from many frames), the
+        prior before a frame ``P- = (q T + sqrt((q T)^2 + 4 q T r)) / 2``, after it
+        ``P+ = P- r / (P- + r)``, and then walked on over the camera's latency, as the estimate
+        is for now and its last frame is that old: ``sqrt(P+ + q latency)``.
+        """
+        sens = self.robot.sensors
+        q = self.options.soft_curvature_sigma ** 2
+        r = (sens.marker_angle_noise_rad / self.robot.geometry.segment_length_m) ** 2
+        qt = q / (sens.camera_rate_hz * (1.0 - sens.camera_drop_probability))
+        prior = 0.5 * (qt + math.sqrt(qt * qt + 4.0 * qt * r))
+        post = prior * r / (prior + r) if prior + r > 0.0 else 0.0
+        return math.sqrt(post + q * sens.camera_latency_s)
 
     # -- the filter ------------------------------------------------------------------------------
 

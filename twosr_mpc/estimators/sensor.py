@@ -118,6 +118,7 @@ class SensorEstimator:
         self.model = model
         #: the configuration filter, under the camera (built at the first reading without q)
         self.configuration: ConfigurationEKF | None = None
+        self._soft_resolution = 0.0
         self._kin = get_kinematics(robot, model)
         self._reset_state(0.0)
         self.beliefs: list[ThermalBelief] = []
@@ -180,7 +181,9 @@ class SensorEstimator:
                      melt_fraction=belief.melt_fraction, melt_sigma=belief.melt_sigma,
                      temperature_c=belief.temperature_c, predictor=self.filter.predictor,
                      soft_wait_s=self._soft_wait(y.t_s, stiffness), fault=y.fault,
-                     q_covariance=cov)
+                     q_covariance=cov,
+                     soft_curvature_sigma=(0.0 if self.configuration is None
+                                           else self._soft_resolution))
         self._last = x
         return x
 
@@ -259,6 +262,7 @@ class SensorEstimator:
             self.configuration = ConfigurationEKF(self.robot, self.model,
                                                   self.options.configuration)
             self.configuration.reset(y0.t_s, task.start_q, self.options.prior_sigma)
+            self._soft_resolution = self.configuration.soft_curvature_resolution()
             for frame in y0.frames:
                 self.configuration.correct(frame)
         belief = self.filter.reset(y0.thermistor_counts)

@@ -124,6 +124,10 @@ class Estimate:
     q_covariance : ndarray, shape (5, 5), optional
         The configuration's covariance when it is estimated (the camera); ``None`` when the
         configuration is measured exactly.
+    soft_curvature_sigma : float
+        The standard deviation the estimator settles to on a soft segment's curvature (1/m;
+        0 when the configuration is measured exactly): how finely a curvature can be judged
+        while its alloy is molten, so the least error a bend can correct.
     """
 
     t_s: float
@@ -136,6 +140,7 @@ class Estimate:
     soft_wait_s: tuple[float, float] = (0.0, 0.0)
     fault: str | None = None
     q_covariance: np.ndarray | None = None
+    soft_curvature_sigma: float = 0.0
 
     @property
     def mode(self) -> tuple[int, int] | None:

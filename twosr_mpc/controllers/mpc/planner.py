@@ -54,6 +54,7 @@ import numpy as np
 
 from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
 from twosr_mpc.config.tasks import Task, error_vector
+from twosr_mpc.controllers.confidence import DECISION_Z, q_sigma
 from twosr_mpc.controllers.greedy import WeightedGreedyPlanner
 from twosr_mpc.controllers.mpc.drive import DriveOptions, MinTimeDrive
 from twosr_mpc.controllers.mpc.motion import MotionOptions, MotionPlanner
@@ -242,6 +243,7 @@ class MPCPlanner:
         self._motion_plan: tuple | None = None
         self._omega = np.zeros(4)
         self._v_sent = np.zeros(5)
+        self._sigma = np.zeros(5)  # the estimate's standard deviations (zero: exact)
         self._q_prev: np.ndarray | None = None
         self._greedy.reset(task)
         self.schedules: list[tuple[float, Schedule]] = []
@@ -266,11 +268,15 @@ class MPCPlanner:
         A segment that is not soft cannot change its curvature, so an error within the
         tolerance itself is final for it (a heating cycle of some 190 s is never spent on an
         error that already passes).
+        On an estimate (the camera) a part at rest is done only with confidence: its error
+        plus ``DECISION_Z`` of its standard deviation within the margin (the tolerance, for a
+        segment that is not soft); with the exact configuration sigma is zero.
         """
         assert self._task is not None
         tol = self._task.tol(self.robot)
         opt = self.options
         e = self._errors(q)
+        sd = DECISION_Z * self._sigma  # a part at rest is done only with this to spare
         coast = self._coast(q)
         margin = tol.curvature_per_m * opt.curvature_margin
         if stiffness == ("soft", "soft") and self._v_sent[0] and self._v_sent[1]:
@@ -288,16 +294,16 @@ class MPCPlanner:
             for j in (0, 1):
                 err = e[3 + j]
                 if stiffness[j] != "soft":
-                    bend.append(bool(abs(err) > tol.curvature_per_m))
+                    bend.append(bool(abs(err) + sd[3 + j] > tol.curvature_per_m))
                 elif coast[j] == 0.0:
-                    bend.append(bool(abs(err) > margin))
+                    bend.append(bool(abs(err) + sd[3 + j] > margin))
                 else:
                     rest = err - coast[j]
                     past = rest * err < 0.0  # it will come to rest beyond the target
                     limit = margin if past else tol.curvature_per_m * opt.goal_radius
                     bend.append(bool(abs(rest) > limit))
-        drive = bool(math.hypot(e[0], e[1]) > opt.pose_margin * tol.position_m
-                     or abs(e[2]) > opt.pose_margin * tol.orientation_rad)
+        drive = bool(math.hypot(e[0], e[1]) + max(sd[0], sd[1]) > opt.pose_margin * tol.position_m
+                     or abs(e[2]) + sd[2] > opt.pose_margin * tol.orientation_rad)
         return (bend[0], bend[1]), drive
 
     def _coast(self, q: np.ndarray) -> np.ndarray:
@@ -791,6 +797,7 @@ class MPCPlanner:
         x = self._acting(x)
         self._x = x
         q = np.asarray(x.q, dtype=float)
+        self._sigma = q_sigma(x.q_covariance)
         needs_bend, needs_drive = self._needs(q, x.stiffness)
         key = (x.stiffness, needs_bend, needs_drive)
         due = (self._last_key is None or key != self._last_key
