@@ -145,6 +145,19 @@ def test_a_rigid_segments_curvature_moves_only_with_frames(robot):
     assert not np.array_equal(ekf.mean[:3], before_mean[:3])  # the body did move
 
 
+def test_a_step_without_encoder_counts_moves_nothing(robot):
+    # the motors hold the wheels: no count, no motion, and no odometry noise either
+    ekf = ConfigurationEKF(robot, dt_s=DT)
+    ekf.reset(0.0, START, PRIOR_SIGMA)
+    mean, cov = ekf.mean, ekf.covariance
+    for mode in ((0, 0), (1, 0), (1, 1)):
+        ekf.predict(mode, np.zeros(4), DT, soft=(False, False))
+    assert np.array_equal(ekf.mean, mean) and np.array_equal(ekf.covariance, cov)
+    one_count = 2.0 * np.pi / robot.motors.encoder_counts_per_rev / DT
+    ekf.predict((0, 0), np.array([one_count, 0.0, 0.0, 0.0]), DT, soft=(False, False))
+    assert np.all(np.diag(ekf.covariance)[:3] > np.diag(cov)[:3])  # one count is motion
+
+
 def test_a_soft_segments_curvature_walks(robot):
     # exact encoders and no slip: the walk alone moves the curvature's variance
     ekf = ConfigurationEKF(robot, options=ConfigurationEKFOptions(encoder_sigma_rad_s=0.0,

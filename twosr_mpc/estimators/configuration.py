@@ -6,7 +6,9 @@ the input the plant's wheels would: the least squares ``v = V(q, sigma)^+ omega`
 columns the mode allows (as the plant fits them), and the configuration moves by one RK4 step
 of ``q_dot = J(q, sigma) v``. Both are one CasADi Function per mode, with its AD Jacobians in q
 and in omega. The process noise is the encoders' (``encoder_sigma_rad_s`` per wheel, plus
-``wheel_slip_rel`` of each wheel's speed) through the omega Jacobian, and, while a segment is
+``wheel_slip_rel`` of each wheel's speed) through the omega Jacobian (none in a step in which
+no encoder counted: the robot stood still, and a wheel's count errors telescope rather than add
+up), and, while a segment is
 estimated soft, a random walk of its curvature (``soft_curvature_sigma``): nothing else moves a
 curvature, so a rigid segment's stays exactly where the camera put it.
 
@@ -237,7 +239,9 @@ class ConfigurationEKF:
         if h <= 0.0:
             return x, p
         q_noise = np.zeros((5, 5))
-        if mode is None:
+        if mode is None or not omega.any():
+            # nothing could move, or no encoder counted a step: the robot stood still (a
+            # wheel's count errors telescope, so a step without counts adds no odometry error)
             x_next, f_q = x, np.eye(5)
         else:
             out = _motion_function(self.robot, self.model, mode)(x, omega, h)

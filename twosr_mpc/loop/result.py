@@ -37,8 +37,10 @@ SEGMENT_STATES = ("rigid", "soft", "transitioning")
 SUMMARY_KEYS = (
     "task", "planner", "model", "plant", "success", "status", "task_time_s", "switches",
     "heater_energy_j", "heater_switches", "heater_switches_max", "part_molten_moves",
-    "final_position_m", "final_orientation_rad", "final_curvature_per_m", "compute_p50_s",
-    "compute_p95_s", "compute_max_s", "wall_s", "planner_status",
+    "final_position_m", "final_orientation_rad", "final_curvature_per_m",
+    "estimate_final_position_m", "estimate_final_orientation_rad",
+    "estimate_final_curvature_per_m", "compute_p50_s", "compute_p95_s", "compute_max_s",
+    "wall_s", "planner_status",
 )
 
 #: Top-level keys of the JSON, in the order :meth:`RunResult.to_dict` writes them.
@@ -274,9 +276,12 @@ class RunResult:
         when the task was not reached, a non-finite final error None, ``wall_s`` None when not
         measured; ``switches`` is :attr:`stiffness_switches`, ``heater_switches`` the two
         heaters' switches together and ``heater_switches_max`` the most of one heater's;
-        ``compute_*`` the per-step p50, p95 and max of :attr:`compute`."""
+        ``estimate_final_*`` the estimate's errors against the truth at the end
+        (``estimation["final"]``; None with the exact configuration); ``compute_*`` the per-step
+        p50, p95 and max of :attr:`compute`."""
         e = self.final_error
         c = self.compute
+        est = None if self.estimation is None else self.estimation["final"]
         return {
             "task": self.task.name, "planner": self.planner, "model": self.model,
             "plant": self.plant, "success": bool(self.success), "status": self.status,
@@ -288,6 +293,8 @@ class RunResult:
             "final_position_m": _finite_or_none(e.position_m),
             "final_orientation_rad": _finite_or_none(e.orientation_rad),
             "final_curvature_per_m": _finite_or_none(e.curvature_per_m),
+            **{f"estimate_final_{k}": None if est is None else _finite_or_none(est[k])
+               for k in _FINAL_ERROR_KEYS},
             "compute_p50_s": c.per_step_p50_s, "compute_p95_s": c.per_step_p95_s,
             "compute_max_s": c.max_s, "wall_s": self.wall_s,
             "planner_status": dict(self.planner_status),

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -177,14 +177,21 @@ class CameraFrame:
         When it reached the controller: ``capture_s + camera_latency_s``.
     markers : ndarray, shape (3, 3)
         The measured world poses of the body, LU1 and LU2 markers.
-    q : ndarray, shape (5,)
-        The configuration computed from them (:func:`configuration_from_markers`).
+    robot : Robot
+        The robot whose geometry turns the markers into a configuration.
     """
 
     capture_s: float
     arrival_s: float
     markers: np.ndarray
-    q: np.ndarray
+    robot: Robot = field(repr=False, compare=False)
+
+    @functools.cached_property
+    def q(self) -> np.ndarray:
+        """The configuration computed from the markers as the paper does
+        (:func:`configuration_from_markers`), shape (5,); computed when first asked for (the
+        configuration filter corrects with the markers themselves)."""
+        return configuration_from_markers(self.markers, self.robot)
 
 
 class Camera:
@@ -238,7 +245,7 @@ class Camera:
             markers[:, 2] = [_wrap(a) for a in markers[:, 2]]
             self._in_flight.append(CameraFrame(
                 capture_s=capture, arrival_s=capture + self.latency_s, markers=markers,
-                q=configuration_from_markers(markers, self.robot)))
+                robot=self.robot))
 
     def step(self, t_s: float, q: object) -> list[CameraFrame]:
         """The robot is at q at time ``t_s`` (after the last call's time): capture the frames
