@@ -42,7 +42,7 @@ from twosr_mpc.loop.interfaces import Command, Estimate, Measurement, mode_of
 from twosr_mpc.model.kinematics import get_kinematics
 from twosr_mpc.model.modes import RIGID, RIGID_COLUMNS, SOFT_COLUMNS
 
-__all__ = ["SensorEstimator", "SensorOptions"]
+__all__ = ["SensorEstimator", "SensorOptions", "bend_mode"]
 
 
 @dataclass(frozen=True)
@@ -94,6 +94,18 @@ class SensorOptions:
             require_number(getattr(self, name), f"sensor option {name}", strict=False)
         require_number(self.probe_min_per_m, "sensor option probe_min_per_m")
         require_number(self.probe_ratio, "sensor option probe_ratio", maximum=1.0)
+
+
+def bend_mode(v: np.ndarray, stiffness: tuple[str, str]) -> tuple[int, int]:
+    """The mode a bend ``v`` moves the robot in: a segment whose LU speed it uses is soft (the
+    wheels would not turn it otherwise, whatever the estimator calls it just then, such as
+    "transitioning" for a while after a bend that moved nothing); the other is soft when the
+    estimator calls it soft. Not the mode the command asks for: a planner may heat the next
+    segment while it bends this one (the MPC does), and that segment is still solid. Taken
+    both soft, the filter moved the body with the bend, 0.08 rad and 2.5 1/m off within half a
+    second on paper-5."""
+    return (int(bool(v[0]) or stiffness[0] == "soft"),
+            int(bool(v[1]) or stiffness[1] == "soft"))
 
 
 class SensorEstimator:
@@ -191,9 +203,9 @@ class SensorEstimator:
         """Under the camera: predict the configuration over the step from the encoders, then
         apply the frames that arrived. The wheels turn only in a mode the alloy allows, so while
         they turn the robot moves in the mode of the command that turns them (the last command
-        with an input, while the motors spin down), whatever the estimator calls the segments:
-        rigid for a body twist (a planner may drive while it heats a segment), the command's
-        stiffness for a bend. At rest the mode does not matter to the motion."""
+        with an input, while the motors spin down): rigid for a body twist (a planner may drive
+        while it heats a segment), and for a bend the mode :func:`bend_mode` gives. At rest the
+        mode does not matter to the motion."""
         ekf, last = self.configuration, self._last
         if ekf is None or last is None:
             return
@@ -202,8 +214,8 @@ class SensorEstimator:
         v = np.asarray(u.v, dtype=float)
         if np.any(v[list(RIGID_COLUMNS)]):  # a body twist drives the rigid robot only
             self._moving_mode = RIGID
-        elif np.any(v[list(SOFT_COLUMNS)]):  # a bend, in the mode the command asks for
-            self._moving_mode = (int(u.sigma[0]), int(u.sigma[1]))
+        elif np.any(v[list(SOFT_COLUMNS)]):  # a bend: the segments it drives move soft
+            self._moving_mode = bend_mode(v, last.stiffness)
         turning = bool(np.any(np.asarray(y.wheel_speed_rad_s, dtype=float)))
         mode = self._moving_mode if turning else mode_of(last.stiffness)
         soft = (last.stiffness[0] == "soft", last.stiffness[1] == "soft")
