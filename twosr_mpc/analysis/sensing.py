@@ -1,0 +1,162 @@
+"""The planners under the camera: the issue's figures from a bench sweep's rows.
+
+A sweep runs the paper's tasks and the uniform suite with ``--sensors paper`` and several seeds
+(each seed its own camera noise, drops and thermistor noise), and the MPC with ``--sensors
+ideal`` on the same tasks and seeds for its time without the camera. :func:`sensing_figures`
+reads off, for one kind of task and one slip:
+
+* each planner's success under the camera (judged on the truth);
+* the MPC's median task time under the camera over its median with the ideal sensors, on the
+  runs both have (same task, seed, model and slip); a run that did not reach counts as an
+  infinite time, so failures raise the median rather than drop out of it;
+* the RMS over the MPC's camera runs of the estimate's error at the end of the task, in
+  position, heading and curvature (the row's ``estimate_final_*``).
+
+::
+
+    rows = read_rows("bench-out/runs.jsonl").values()
+    print(sensing_table(rows))
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["ESTIMATE_PARTS", "SensingFigures", "sensing_figures", "sensing_table"]
+
+Row = Mapping[str, Any]
+
+#: The estimate's final errors a row carries, in the order the figures give them.
+ESTIMATE_PARTS = ("estimate_final_position_m", "estimate_final_orientation_rad",
+                  "estimate_final_curvature_per_m")
+
+
+@dataclass(frozen=True)
+class SensingFigures:
+    """The figures of one kind of task at one slip (see the module docstring).
+
+    Attributes
+    ----------
+    success : dict of str to (int, int)
+        Per planner, camera runs that reached and camera runs.
+    mpc_camera_s, mpc_ideal_s : tuple of float
+        The MPC's task times on the paired runs, under the camera and with the ideal sensors
+        (``inf`` for a run that did not reach).
+    estimate_rms : tuple of 3 floats or None
+        RMS of the estimate's final error over the MPC's camera runs: position (m), heading
+        (rad), curvature (1/m, the larger of the two). None without such runs.
+    not_reached : tuple of str
+        Each MPC camera run that did not reach, described.
+    """
+
+    success: dict[str, tuple[int, int]]
+    mpc_camera_s: tuple[float, ...]
+    mpc_ideal_s: tuple[float, ...]
+    estimate_rms: tuple[float, float, float] | None
+    not_reached: tuple[str, ...]
+
+    def rate(self, planner: str) -> float | None:
+        """The planner's success rate under the camera (None without runs)."""
+        ok, n = self.success.get(planner, (0, 0))
+        return ok / n if n else None
+
+    @property
+    def time_ratio(self) -> float | None:
+        """Median camera time over median ideal time on the paired runs (None without pairs;
+        ``inf`` when the camera's median run did not reach)."""
+        if not self.mpc_camera_s:
+            return None
+        return statistics.median(self.mpc_camera_s) / statistics.median(self.mpc_ideal_s)
+
+
+def _time(row: Row) -> float:
+    return float(row["task_time_s"]) if row.get("success") else math.inf
+
+
+def _pair_key(row: Row) -> tuple:
+    return (row["task"], int(row.get("seed") or 0), row.get("model"), float(row.get("slip") or 0))
+
+
+def sensing_figures(rows: Iterable[Row], prefix: str = "", slip: float = 0.0) -> SensingFigures:
+    """The figures of the rows whose task name starts with ``prefix``, at ``slip``, on the
+    nominal robot (rows of sampled true robots and of oracles are left out).
+
+    Parameters
+    ----------
+    rows : iterable of mapping
+        Bench rows (:data:`twosr_mpc.analysis.bench.COLUMNS`).
+    prefix : str
+        The tasks' common prefix (``"paper-"``, ``"uniform-"``; ``""`` for all).
+    slip : float
+        The wheel slip the runs were made with.
+
+    Returns
+    -------
+    SensingFigures
+    """
+    chosen = [r for r in rows if str(r["task"]).startswith(prefix)
+              and float(r.get("slip") or 0.0) == float(slip)
+              and r.get("variation") is None and not r.get("oracle")]
+    camera = [r for r in chosen if (r.get("sensors") or "ideal") == "paper"]
+    ideal = {_pair_key(r): r for r in chosen
+             if (r.get("sensors") or "ideal") == "ideal" and r["planner"] == "mpc"}
+    success: dict[str, tuple[int, int]] = {}
+    for r in camera:
+        ok, n = success.get(r["planner"], (0, 0))
+        success[r["planner"]] = (ok + bool(r.get("success")), n + 1)
+    mpc = sorted((r for r in camera if r["planner"] == "mpc"), key=_pair_key)
+    paired = [(r, ideal[_pair_key(r)]) for r in mpc if _pair_key(r) in ideal]
+    finals = [[float(r[p]) for p in ESTIMATE_PARTS] for r in mpc
+              if all(r.get(p) is not None for p in ESTIMATE_PARTS)]
+    rms: tuple[float, float, float] | None = None
+    if finals:
+        p, h, k = (math.sqrt(sum(f[i] ** 2 for f in finals) / len(finals)) for i in range(3))
+        rms = (p, h, k)
+    missed = tuple(f"{r['task']} seed {r.get('seed')}: {r.get('status')}" for r in mpc
+                   if not r.get("success"))
+    return SensingFigures(success=success,
+                          mpc_camera_s=tuple(_time(c) for c, _ in paired),
+                          mpc_ideal_s=tuple(_time(i) for _, i in paired),
+                          estimate_rms=rms, not_reached=missed)
+
+
+def _fmt(x: float | None, spec: str) -> str:
+    return "—" if x is None else format(x, spec)
+
+
+def sensing_table(rows: Iterable[Row], groups: Iterable[tuple[str, str]] = (
+        ("paper", "paper-"), ("uniform", "uniform-"), ("all", "")),
+        planners: Iterable[str] = ("mpc", "greedy", "greedy-weighted")) -> str:
+    """A Markdown table of :func:`sensing_figures` per group of tasks and per slip found in the
+    rows: success rates, the MPC's time ratio, the estimate's final RMS errors."""
+    rows = list(rows)
+    names = list(planners)
+    slips = sorted({float(r.get("slip") or 0.0) for r in rows
+                    if (r.get("sensors") or "ideal") == "paper"})
+    head = ("| tasks | slip | " + " | ".join(f"`{p}` success" for p in names)
+            + " | MPC camera / ideal (median) | pairs | final estimate RMS: mm, mrad, 1/m |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    missed: list[str] = []
+    for slip in slips:
+        for label, prefix in groups:
+            f = sensing_figures(rows, prefix, slip)
+            if not f.success:
+                continue
+            rates = []
+            for p in names:
+                ok, n = f.success.get(p, (0, 0))
+                rates.append(f"{ok}/{n} ({100.0 * ok / n:.1f} %)" if n else "—")
+            rms = ("—" if f.estimate_rms is None else
+                   f"{f.estimate_rms[0] * 1e3:.2f}, {f.estimate_rms[1] * 1e3:.2f}, "
+                   f"{f.estimate_rms[2]:.3f}")
+            lines.append(f"| {label} | {slip:g} | " + " | ".join(rates)
+                         + f" | {_fmt(f.time_ratio, '.3f')} | {len(f.mpc_camera_s)} | {rms} |")
+            if label == "all":
+                missed += [f"slip {slip:g}: {m}" for m in f.not_reached]
+    if missed:
+        lines += ["", "MPC camera runs that did not reach: " + "; ".join(missed)]
+    return "\n".join(lines)
