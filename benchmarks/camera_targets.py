@@ -22,10 +22,9 @@ one directory). It then reports, per kind of task and per slip
 from __future__ import annotations
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from twosr_mpc.analysis.bench import RUNS_JSONL, BenchRun, read_rows, run_bench, stderr_progress
+from twosr_mpc.analysis.bench import RUNS_JSONL, BenchRun, read_rows, run_bench_jobs
 from twosr_mpc.analysis.sensing import sensing_table
 from twosr_mpc.config.params import load_robot
 from twosr_mpc.config.suites import default_suites
@@ -59,11 +58,7 @@ def main() -> None:
     args = parser.parse_args()
     todo = runs(args.seeds, args.uniform, args.slip)
     out = Path(args.out)
-    if args.jobs > 1:
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            run_bench(todo, pool, out, None, stderr_progress)
-    else:
-        run_bench(todo, None, out, None, stderr_progress)
+    run_bench_jobs(todo, args.jobs, out, None)
     text = sensing_table(read_rows(out / RUNS_JSONL).values()) + "\n"
     (out / "camera-targets.md").write_text(text, encoding="utf-8")
     print(text, end="")

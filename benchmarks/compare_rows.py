@@ -4,7 +4,8 @@ Behaviour that must not change (a restructure, a clean-up) is shown by running t
 before and after and comparing every row: the status, success, task time, stiffness switches and
 heater energy must be identical (bit for bit: the code must compute the same numbers, not close
 ones). The script takes the ``runs.jsonl`` of the earlier version's sweep, runs the same runs
-(task, planner, seed, model, slip) with this checkout and compares::
+(task, planner, seed, model, slip; the true robot, the oracle and the sensors where the row
+has them) with this checkout and compares::
 
     # with the earlier version installed:
     twosr-mpc bench -j 2 --out before
@@ -22,11 +23,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from twosr_mpc import load_robot
-from twosr_mpc.analysis.bench import BenchRun, read_rows, run_bench, stderr_progress
+from twosr_mpc.analysis.bench import BenchRun, read_rows, run_bench_jobs
 from twosr_mpc.config.suites import default_suites, load_suite
 
 #: The columns that must be identical between the two versions.
@@ -74,13 +74,11 @@ def main(argv: list[str] | None = None) -> int:
         if task is None:
             unknown.append(row["key"])
             continue
+        variation = row.get("variation")
         runs.append(BenchRun(task, row["planner"], int(row["seed"]), row["model"],
-                             float(row["slip"])))
-    if args.jobs > 1:
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            run_bench(runs, pool, args.out, args.robot, stderr_progress)
-    else:
-        run_bench(runs, None, args.out, args.robot, stderr_progress)
+                             float(row["slip"]), None if variation is None else int(variation),
+                             bool(row.get("oracle")), row.get("sensors") or "ideal"))
+    run_bench_jobs(runs, args.jobs, args.out, args.robot)
     after = read_rows(Path(args.out) / "runs.jsonl")
     diffs, missing = compare(before, after)
     missing += unknown

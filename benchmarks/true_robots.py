@@ -23,10 +23,9 @@ and the same per true robot (:mod:`twosr_mpc.analysis.true_robots` computes them
 from __future__ import annotations
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from twosr_mpc.analysis.bench import BenchRun, run_bench, stderr_progress
+from twosr_mpc.analysis.bench import BenchRun, run_bench_jobs
 from twosr_mpc.analysis.true_robots import targets_table
 from twosr_mpc.config.params import load_robot
 from twosr_mpc.config.suites import default_suites
@@ -58,11 +57,7 @@ def main() -> None:
     args = parser.parse_args()
     todo = runs(args.robots, args.uniform)
     out = Path(args.out)
-    if args.jobs > 1:
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            rows = run_bench(todo, pool, out, None, stderr_progress)
-    else:
-        rows = run_bench(todo, None, out, None, stderr_progress)
+    rows = run_bench_jobs(todo, args.jobs, out, None)
     text = targets_table(rows, load_robot())
     (out / "targets.md").write_text(text, encoding="utf-8")
     print(text, end="")

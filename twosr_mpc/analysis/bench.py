@@ -49,8 +49,8 @@ from twosr_mpc.config.tasks import Task
 from twosr_mpc.controllers import GREEDY_PLANNERS
 from twosr_mpc.fileio import jsonable, write_atomic
 
-__all__ = ["BenchRun", "COLUMNS", "run_one", "run_bench", "summarise", "read_rows",
-           "TqdmProgress", "stderr_progress", "RUNS_JSONL", "RUNS_CSV", "SUMMARY_MD",
+__all__ = ["BenchRun", "COLUMNS", "run_one", "run_bench", "run_bench_jobs", "summarise",
+           "read_rows", "TqdmProgress", "stderr_progress", "RUNS_JSONL", "RUNS_CSV", "SUMMARY_MD",
            "SUITE_GROUPS"]
 
 RUNS_JSONL, RUNS_CSV, SUMMARY_MD = "runs.jsonl", "runs.csv", "summary.md"
@@ -304,6 +304,20 @@ def run_bench(
     _write_text(out / SUMMARY_MD, summarise(ordered))
     return ordered
 
+
+
+def run_bench_jobs(runs: Iterable[BenchRun], jobs: int = 1, out_dir: str | Path = "bench-out",
+                   robot_path: str | None = None,
+                   progress: Callable[[str], None] | None = stderr_progress) -> list[dict]:
+    """:func:`run_bench` over ``jobs`` worker processes (here, one after the other, when
+    ``jobs`` is 1 or there is only one run): the sweep scripts' way of running."""
+    runs = list(runs)
+    if jobs > 1 and len(runs) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=min(jobs, len(runs))) as pool:
+            return run_bench(runs, pool, out_dir, robot_path, progress)
+    return run_bench(runs, None, out_dir, robot_path, progress)
 
 def _run_all(todo: list[BenchRun], rows: dict[str, dict], total: int, jsonl: Path,
              executor: Executor | None, robot_path: str | None,
