@@ -239,3 +239,18 @@ def test_one_spiral_radius(robot):
             assert spiral_radius_m(smoothed, k, robot) == pytest.approx(
                 float(rho_sym(kappa, k, robot)), rel=RADIUS_ROUNDING, abs=0)
     assert spiral_radius_m(0.5, 1, robot) > spiral_radius_m(1.0, 1, robot)  # shrinks as it bends
+
+
+def test_the_truth_within_three_sigma_is_judged_per_coordinate():
+    """The loop's record of the estimate's consistency: a coordinate counts when the truth is
+    within 3 sigma of the estimate (the heading's difference wrapped); no covariance, no
+    record."""
+    from twosr_mpc.loop.simulator import _within_3_sigma
+
+    sd = np.array([1e-3, 1e-3, 0.01, 0.5, 0.5])
+    est = Estimate(0.0, np.array([0.0, 0.0, math.pi - 0.01, 10.0, -10.0]),
+                   ("rigid", "rigid"), q_covariance=np.diag(sd**2))
+    truth = np.array([2.9e-3, -3.1e-3, -math.pi + 0.015, 11.4, -11.6])
+    # x 2.9 sigma in, y 3.1 out, heading 2.5 sigma across the wrap, kappa1 2.8, kappa2 3.2
+    assert _within_3_sigma(est, truth).tolist() == [True, False, True, True, False]
+    assert _within_3_sigma(dataclasses.replace(est, q_covariance=None), truth) is None

@@ -33,6 +33,17 @@ def not_reached(robot) -> RunResult:
     return res
 
 
+@pytest.fixture(scope="module")
+def under_camera(robot) -> RunResult:
+    """A thermal run under the camera stopped after 3 s (the estimate's covariance recorded)."""
+    from twosr_mpc.plants.thermal import PlantOptions
+
+    res = solve(find_case("paper-2", robot), robot, "greedy", max_time_s=3.0,
+                plant_options=PlantOptions(sensors="paper", seed=0))
+    assert res.status == "max_time" and res.sensors == "paper"
+    return res
+
+
 def as_json(res: RunResult) -> dict:
     """The dict a ``solve --json`` file reads back as."""
     return json.loads(json.dumps(jsonable(res.to_dict()), allow_nan=False))
@@ -53,6 +64,22 @@ def test_round_trip_of_a_real_run(reached):
     assert back.stiffness == reached.stiffness and back.task == reached.task
     assert back.compute == ComputeStats.of(reached.compute_s)  # kept, though compute_s is not
     assert back.compute_s.size == 0
+
+
+@pytest.mark.closed_loop
+def test_round_trip_of_a_run_under_the_camera(under_camera, reached):
+    data = as_json(under_camera)
+    back = RunResult.from_dict(data)
+    assert back.to_dict() == under_camera.to_dict()
+    shares = back.estimate_within_3_sigma
+    assert shares is not None and len(shares) == 5
+    assert all(0.0 <= v <= 1.0 for v in shares)
+    # the share is of steps: a multiple of one step over the run's steps
+    steps = len(under_camera.t)
+    assert all(abs(v * steps - round(v * steps)) < 1e-9 for v in shares)
+    assert back.summary()["estimate_within_3_sigma_min"] == min(shares)
+    assert reached.estimate_within_3_sigma is None  # the exact configuration: no covariance
+    assert reached.summary()["estimate_within_3_sigma_min"] is None
 
 
 @pytest.mark.closed_loop
@@ -194,6 +221,11 @@ BAD = [
     ("compute-p95-null", lambda r: r["compute"].update(per_step_p95_s=None),
      "compute per_step_p95_s must be a finite number >= 0"),
     ("wall-inf", lambda r: r["compute"].update(wall_s=math.inf), "compute wall_s must be"),
+    ("within-3-sigma-key", lambda r: r.update(estimate_within_3_sigma={"x_m": 1.0}),
+     r"result\['estimate_within_3_sigma'\] has no 'y_m'"),
+    ("within-3-sigma-share", lambda r: r.update(estimate_within_3_sigma=dict.fromkeys(
+        ("x_m", "y_m", "phi_rad", "kappa1_per_m", "kappa2_per_m"), 1.5)),
+     r"estimate_within_3_sigma x_m must be a share in \[0, 1\], got 1.5"),
 ]
 
 

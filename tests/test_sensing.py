@@ -27,9 +27,9 @@ def _row(task: str, planner: str, seed: int, time_s: float | None, sensors: str 
 
 ROWS = [
     # paper-1, seeds 0 and 1: the camera 2 % and 10 % slower than the ideal sensors
-    _row("paper-1", "mpc", 0, 204.0, est=(3e-4, 3e-3, 0.3)),
+    _row("paper-1", "mpc", 0, 204.0, est=(3e-4, 3e-3, 0.3), estimate_within_3_sigma_min=0.99),
     _row("paper-1", "mpc", 0, 200.0, sensors="ideal"),
-    _row("paper-1", "mpc", 1, 220.0, est=(4e-4, 4e-3, 0.4)),
+    _row("paper-1", "mpc", 1, 220.0, est=(4e-4, 4e-3, 0.4), estimate_within_3_sigma_min=0.95),
     _row("paper-1", "mpc", 1, 200.0, sensors="ideal"),
     _row("paper-1", "greedy", 0, 250.0), _row("paper-1", "greedy", 1, None),
     # uniform-001, seed 0: the MPC does not reach; its ideal run does
@@ -53,6 +53,7 @@ def test_figures_of_the_paper_tasks():
         (math.sqrt((9e-8 + 16e-8) / 2), math.sqrt((9e-6 + 16e-6) / 2),
          math.sqrt((0.09 + 0.16) / 2)), abs=FIG_TOL)
     assert f.not_reached == ()
+    assert f.within_3_sigma == (0.99, 0.95)
 
 
 def test_a_run_that_did_not_reach_counts_as_infinitely_slow():
@@ -74,8 +75,8 @@ def test_slip_keeps_its_own_figures():
 
 def test_the_table_gives_each_group_and_slip():
     text = sensing_table(ROWS)
-    assert "| paper | 0 | 2/2 (100.0 %) | 1/2 (50.0 %) | — | 1.060 | 2 | 0.35, 3.54, 0.354 |" \
-        in text
+    assert ("| paper | 0 | 2/2 (100.0 %) | 1/2 (50.0 %) | — | 1.060 | 2 | 0.35, 3.54, 0.354 "
+            "| 97.0 % / 95.0 % |") in text
     assert "| uniform | 0 | 0/1 (0.0 %) |" in text and "| paper | 0.1 | 1/1 (100.0 %) |" in text
     assert "slip 0: uniform-001 seed 0: max_time" in text
     assert sensing_table([]).count("\n") == 1  # the header alone

@@ -65,7 +65,8 @@ COLUMNS = (
     "status", "task_time_s", "lower_bound_s", "ratio_to_bound", "switches", "heater_switches",
     "heater_switches_max", "part_molten_moves", "heater_energy_j", "final_position_m",
     "final_orientation_rad", "final_curvature_per_m", "estimate_final_position_m",
-    "estimate_final_orientation_rad", "estimate_final_curvature_per_m", "compute_p50_s",
+    "estimate_final_orientation_rad", "estimate_final_curvature_per_m",
+    "estimate_within_3_sigma_min", "compute_p50_s",
     "compute_p95_s", "compute_max_s", "wall_s", "planner_status",
 )
 

@@ -10,7 +10,10 @@ reads off, for one kind of task and one slip:
   runs both have (same task, seed, model and slip); a run that did not reach counts as an
   infinite time, so failures raise the median rather than drop out of it;
 * the RMS over the MPC's camera runs of the estimate's error at the end of the task, in
-  position, heading and curvature (the row's ``estimate_final_*``).
+  position, heading and curvature (the row's ``estimate_final_*``);
+* per MPC camera run, the share of its steps at which the truth lay within 3 standard
+  deviations of the estimate, in the worst of the five coordinates
+  (``estimate_within_3_sigma_min``): a consistent filter keeps it near 99.7 %.
 
 ::
 
@@ -51,6 +54,8 @@ class SensingFigures:
         (rad), curvature (1/m, the larger of the two). None without such runs.
     not_reached : tuple of str
         Each MPC camera run that did not reach, described.
+    within_3_sigma : tuple of float
+        Per MPC camera run that recorded it, ``estimate_within_3_sigma_min``.
     """
 
     success: dict[str, tuple[int, int]]
@@ -58,6 +63,7 @@ class SensingFigures:
     mpc_ideal_s: tuple[float, ...]
     estimate_rms: tuple[float, float, float] | None
     not_reached: tuple[str, ...]
+    within_3_sigma: tuple[float, ...] = ()
 
     def rate(self, planner: str) -> float | None:
         """The planner's success rate under the camera (None without runs)."""
@@ -121,7 +127,9 @@ def sensing_figures(rows: Iterable[Row], prefix: str = "", slip: float = 0.0) ->
     return SensingFigures(success=success,
                           mpc_camera_s=tuple(_time(c) for c, _ in paired),
                           mpc_ideal_s=tuple(_time(i) for _, i in paired),
-                          estimate_rms=rms, not_reached=missed)
+                          estimate_rms=rms, not_reached=missed,
+                          within_3_sigma=tuple(float(r["estimate_within_3_sigma_min"]) for r in mpc
+                                               if r.get("estimate_within_3_sigma_min") is not None))
 
 
 def _fmt(x: float | None, spec: str) -> str:
@@ -138,7 +146,8 @@ def sensing_table(rows: Iterable[Row], groups: Iterable[tuple[str, str]] = (
     slips = sorted({float(r.get("slip") or 0.0) for r in rows
                     if (r.get("sensors") or "ideal") == "paper"})
     head = ("| tasks | slip | " + " | ".join(f"`{p}` success" for p in names)
-            + " | MPC camera / ideal (median) | pairs | final estimate RMS: mm, mrad, 1/m |")
+            + " | MPC camera / ideal (median) | pairs | final estimate RMS: mm, mrad, 1/m "
+            + "| truth within 3 sigma, median / least run |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     missed: list[str] = []
     for slip in slips:
@@ -153,8 +162,12 @@ def sensing_table(rows: Iterable[Row], groups: Iterable[tuple[str, str]] = (
             rms = ("—" if f.estimate_rms is None else
                    f"{f.estimate_rms[0] * 1e3:.2f}, {f.estimate_rms[1] * 1e3:.2f}, "
                    f"{f.estimate_rms[2]:.3f}")
+            inside = ("—" if not f.within_3_sigma else
+                      f"{100 * statistics.median(f.within_3_sigma):.1f} % / "
+                      f"{100 * min(f.within_3_sigma):.1f} %")
             lines.append(f"| {label} | {slip:g} | " + " | ".join(rates)
-                         + f" | {_fmt(f.time_ratio, '.3f')} | {len(f.mpc_camera_s)} | {rms} |")
+                         + f" | {_fmt(f.time_ratio, '.3f')} | {len(f.mpc_camera_s)} | {rms} "
+                         + f"| {inside} |")
             if label == "all":
                 missed += [f"slip {slip:g}: {m}" for m in f.not_reached]
     if missed:

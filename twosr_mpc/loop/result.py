@@ -39,8 +39,8 @@ SUMMARY_KEYS = (
     "heater_energy_j", "heater_switches", "heater_switches_max", "part_molten_moves",
     "final_position_m", "final_orientation_rad", "final_curvature_per_m",
     "estimate_final_position_m", "estimate_final_orientation_rad",
-    "estimate_final_curvature_per_m", "compute_p50_s", "compute_p95_s", "compute_max_s",
-    "wall_s", "planner_status",
+    "estimate_final_curvature_per_m", "estimate_within_3_sigma_min", "compute_p50_s",
+    "compute_p95_s", "compute_max_s", "wall_s", "planner_status",
 )
 
 #: Top-level keys of the JSON, in the order :meth:`RunResult.to_dict` writes them.
@@ -52,6 +52,8 @@ _STRING_KEYS = ("status", "planner", "model", "plant", "robot")
 _TASK_KEYS = ("name", "start", "target")
 _FINAL_ERROR_KEYS = ("position_m", "orientation_rad", "curvature_per_m")
 _COMPUTE_KEYS = ("total_s", "steps", "per_step_p50_s", "per_step_p95_s", "max_s")
+#: The coordinates of ``estimate_within_3_sigma``.
+_Q_KEYS = ("x_m", "y_m", "phi_rad", "kappa1_per_m", "kappa2_per_m")
 #: The parts of ``estimation`` (each a dict of :data:`_FINAL_ERROR_KEYS`).
 _ESTIMATION_PARTS = ("rms", "final")
 #: The trajectory's keys other than the plant's telemetry.
@@ -92,6 +94,13 @@ class ComputeStats:
                 "max_s": self.max_s}
 
 
+def _shares_from(d: Mapping[str, Any] | None) -> tuple[float, float, float, float, float] | None:
+    if d is None:
+        return None
+    x, y, phi, k1, k2 = (float(d[k]) for k in _Q_KEYS)
+    return (x, y, phi, k1, k2)
+
+
 def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
@@ -108,6 +117,12 @@ class RunResult:
     line and the benchmark do); ``stored_compute`` is the compute summary of a result rebuilt
     from its JSON (:meth:`from_dict`), which does not hold the per-step times: None means
     "summarise ``compute_s``".
+
+    Under the camera, ``estimated_final_error`` is the estimate's task error at the end,
+    ``estimation`` the estimate's error against the truth (RMS over the run and at its end) and
+    ``estimate_within_3_sigma`` the share of the steps, per coordinate (x, y, heading, each
+    curvature), at which the truth lay within three standard deviations of the estimate (None
+    when the configuration is measured exactly).
     """
 
     task: Task
@@ -137,6 +152,7 @@ class RunResult:
     sensors: str = "ideal"
     estimated_final_error: TaskError | None = None
     estimation: dict[str, dict[str, float]] | None = None
+    estimate_within_3_sigma: tuple[float, float, float, float, float] | None = None
 
     @property
     def sigma(self) -> np.ndarray:
@@ -215,6 +231,8 @@ class RunResult:
                                       else self.estimated_final_error.as_dict()),
             "estimation": None if self.estimation is None else {
                 part: dict(values) for part, values in self.estimation.items()},
+            "estimate_within_3_sigma": None if self.estimate_within_3_sigma is None else dict(
+                zip(_Q_KEYS, self.estimate_within_3_sigma, strict=True)),
             "trajectory": traj,
         }
 
@@ -265,6 +283,7 @@ class RunResult:
             estimation=None if data.get("estimation") is None else {
                 part: {k: float(data["estimation"][part][k]) for k in _FINAL_ERROR_KEYS}
                 for part in _ESTIMATION_PARTS},
+            estimate_within_3_sigma=_shares_from(data.get("estimate_within_3_sigma")),
             stored_compute=ComputeStats(
                 total_s=float(comp["total_s"]), steps=int(comp["steps"]),
                 per_step_p50_s=float(comp["per_step_p50_s"]),
@@ -277,8 +296,9 @@ class RunResult:
         measured; ``switches`` is :attr:`stiffness_switches`, ``heater_switches`` the two
         heaters' switches together and ``heater_switches_max`` the most of one heater's;
         ``estimate_final_*`` the estimate's errors against the truth at the end
-        (``estimation["final"]``; None with the exact configuration); ``compute_*`` the per-step
-        p50, p95 and max of :attr:`compute`."""
+        (``estimation["final"]``), ``estimate_within_3_sigma_min`` the smallest of
+        :attr:`estimate_within_3_sigma` (None with the exact configuration); ``compute_*`` the
+        per-step p50, p95 and max of :attr:`compute`."""
         e = self.final_error
         c = self.compute
         est = None if self.estimation is None else self.estimation["final"]
@@ -295,6 +315,8 @@ class RunResult:
             "final_curvature_per_m": _finite_or_none(e.curvature_per_m),
             **{f"estimate_final_{k}": None if est is None else _finite_or_none(est[k])
                for k in _FINAL_ERROR_KEYS},
+            "estimate_within_3_sigma_min": (None if self.estimate_within_3_sigma is None
+                                            else min(self.estimate_within_3_sigma)),
             "compute_p50_s": c.per_step_p50_s, "compute_p95_s": c.per_step_p95_s,
             "compute_max_s": c.max_s, "wall_s": self.wall_s,
             "planner_status": dict(self.planner_status),
@@ -502,6 +524,14 @@ def validate(data: Any) -> None:
             _keys(estimation[part], _FINAL_ERROR_KEYS, f"result['estimation']['{part}']")
             for key in _FINAL_ERROR_KEYS:
                 _number(estimation[part][key], f"estimation {part} {key}")
+    inside = data.get("estimate_within_3_sigma")
+    if inside is not None:
+        _keys(inside, _Q_KEYS, "result['estimate_within_3_sigma']")
+        for key in _Q_KEYS:
+            _number(inside[key], f"estimate_within_3_sigma {key}")
+            if not 0.0 <= float(inside[key]) <= 1.0:
+                raise InputError(f"result estimate_within_3_sigma {key} must be a share in "
+                                 f"[0, 1], got {inside[key]!r}")
     _number(data["heater_energy_j"], "result heater_energy_j")
     hs = data["heater_switches"]
     if not (isinstance(hs, (list, tuple)) and len(hs) == 2):

@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from twosr_mpc.config.params import Robot
-from twosr_mpc.config.tasks import Task, error_vector, task_error
+from twosr_mpc.config.tasks import Task, error_vector, task_error, wrap_angle
 from twosr_mpc.config.variation import variation_values
 from twosr_mpc.errors import require_number
 from twosr_mpc.estimators import default_estimator
@@ -99,6 +99,26 @@ def _estimation_summary(errors: list[tuple[float, float, float]]) -> dict[str, d
             "final": {k: float(v) for k, v in zip(names, arr[-1], strict=True)}}
 
 
+def _within_3_sigma(x: Estimate, q: np.ndarray) -> np.ndarray | None:
+    """Per coordinate, whether the truth q lies within 3 standard deviations of the estimate
+    (None when the estimate has no covariance: the exact configuration)."""
+    if x.q_covariance is None:
+        return None
+    e = np.asarray(q, dtype=float) - np.asarray(x.q, dtype=float)
+    e[2] = wrap_angle(float(e[2]))
+    sd = np.sqrt(np.clip(np.diag(np.asarray(x.q_covariance, dtype=float)), 0.0, None))
+    return np.abs(e) <= 3.0 * sd
+
+
+def _shares(inside: list[np.ndarray | None]) -> tuple[float, float, float, float, float] | None:
+    """The share of the steps with a covariance at which each coordinate was within 3 sigma."""
+    steps = [i for i in inside if i is not None]
+    if not steps:
+        return None
+    m = np.mean(steps, axis=0)
+    return (float(m[0]), float(m[1]), float(m[2]), float(m[3]), float(m[4]))
+
+
 def run(controller: Controller, task: Task, plant: Plant,
         max_time_s: float = DEFAULT_MAX_TIME_S, watchdog: WatchdogOptions | None = None,
         max_wall_s: float | None = None, estimator: Estimator | None = None) -> RunResult:
@@ -134,6 +154,7 @@ def run(controller: Controller, task: Task, plant: Plant,
     truth = plant.stiffness  # the plant's, for the success check and the record only
     ts, qs, stiff = [y.t_s], [plant.q.copy()], [truth]
     est_errors = [_estimation_error(x.q, plant.q)]
+    inside = [_within_3_sigma(x, plant.q)]
     tele = {k: [v] for k, v in plant.telemetry().items()}
     vs: list[np.ndarray] = []
     omegas: list[np.ndarray] = []
@@ -175,6 +196,7 @@ def run(controller: Controller, task: Task, plant: Plant,
         ts.append(y.t_s)
         qs.append(plant.q.copy())
         est_errors.append(_estimation_error(x.q, plant.q))
+        inside.append(_within_3_sigma(x, plant.q))
         truth = plant.stiffness
         stiff.append(truth)
         for k, v in plant.telemetry().items():
@@ -212,4 +234,5 @@ def run(controller: Controller, task: Task, plant: Plant,
         sensors=str(getattr(getattr(plant, "options", None), "sensors", "ideal")),
         estimated_final_error=task_error(x.q, target),
         estimation=_estimation_summary(est_errors),
+        estimate_within_3_sigma=_shares(inside),
     )
