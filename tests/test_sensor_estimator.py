@@ -168,17 +168,17 @@ def test_under_the_camera_the_estimate_carries_its_covariance_and_resolution(rob
     assert x.soft_curvature_sigma > 0
 
 
-@pytest.mark.parametrize(("v", "stiffness", "mode"), [
+@pytest.mark.parametrize(("v", "melt", "mode"), [
     # the MPC bends VSS2 while it heats VSS1 (still solid): Case 1 of LU2, not both soft
-    ((0.0, 0.05), ("rigid", "soft"), (0, 1)),
-    ((0.0, 0.05), ("transitioning", "soft"), (0, 1)),
-    # both molten: LU2 alone drives a both-soft body
-    ((0.0, 0.05), ("soft", "soft"), (1, 1)),
-    # a driven segment moves soft even while the estimator doubts it (after a failed bend)
-    ((0.05, 0.0), ("transitioning", "rigid"), (1, 0)),
-    ((0.05, 0.05), ("transitioning", "transitioning"), (1, 1)),
+    ((0.0, 0.05), (0.0, 1.0), (0, 1)),
+    ((0.0, 0.05), (0.2, 1.0), (0, 1)),
+    # both molten: LU2 alone drives a both-soft body, whatever the labels say
+    ((0.0, 0.05), (0.97, 1.0), (1, 1)),
+    # a driven segment moves soft even while the estimate doubts it (after a failed bend)
+    ((0.05, 0.0), (0.4, 0.0), (1, 0)),
+    ((0.05, 0.05), (0.3, 0.6), (1, 1)),
 ])
-def test_a_bend_moves_the_segments_it_drives_and_those_left_soft(v, stiffness, mode):
+def test_a_bend_moves_the_segments_it_drives_and_those_likely_molten(v, melt, mode):
     from twosr_mpc.estimators.sensor import bend_mode
 
-    assert bend_mode(np.array([*v, 0.0, 0.0, 0.0]), stiffness) == mode
+    assert bend_mode(np.array([*v, 0.0, 0.0, 0.0]), np.array(melt)) == mode

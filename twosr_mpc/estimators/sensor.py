@@ -96,16 +96,23 @@ class SensorOptions:
         require_number(self.probe_ratio, "sensor option probe_ratio", maximum=1.0)
 
 
-def bend_mode(v: np.ndarray, stiffness: tuple[str, str]) -> tuple[int, int]:
-    """The mode a bend ``v`` moves the robot in: a segment whose LU speed it uses is soft (the
-    wheels would not turn it otherwise, whatever the estimator calls it just then, such as
-    "transitioning" for a while after a bend that moved nothing); the other is soft when the
-    estimator calls it soft. Not the mode the command asks for: a planner may heat the next
-    segment while it bends this one (the MPC does), and that segment is still solid. Taken
-    both soft, the filter moved the body with the bend, 0.08 rad and 2.5 1/m off within half a
-    second on paper-5."""
-    return (int(bool(v[0]) or stiffness[0] == "soft"),
-            int(bool(v[1]) or stiffness[1] == "soft"))
+def bend_mode(v: np.ndarray, melt_fraction: np.ndarray) -> tuple[int, int]:
+    """The mode a bend ``v`` moves the robot in, with the segments' estimated melt fractions.
+
+    A segment whose LU speed the bend uses is soft: the wheels would not turn it otherwise,
+    whatever the estimator calls it just then (such as "transitioning" for a while after a
+    bend that moved nothing). The other segment is soft when it is more likely molten than
+    solid (its estimated melt fraction above one half). The wheels turn only while no segment
+    is part-molten, so each is one or the other.
+
+    Neither the command's stiffness nor the estimator's labels decide. A planner may heat the
+    next segment while it bends this one (the MPC does), and that segment is still solid:
+    taken soft, the filter moved the body with the bend, 0.08 rad and 2.5 1/m off within half a
+    second on paper-5. And a segment the estimator calls transitioning after a failed bend may
+    be molten: taken solid, greedy's Case-3 bend on paper-5 went unseen, and the run stalled.
+    """
+    return (int(bool(v[0]) or float(melt_fraction[0]) > 0.5),
+            int(bool(v[1]) or float(melt_fraction[1]) > 0.5))
 
 
 class SensorEstimator:
@@ -215,7 +222,9 @@ class SensorEstimator:
         if np.any(v[list(RIGID_COLUMNS)]):  # a body twist drives the rigid robot only
             self._moving_mode = RIGID
         elif np.any(v[list(SOFT_COLUMNS)]):  # a bend: the segments it drives move soft
-            self._moving_mode = bend_mode(v, last.stiffness)
+            melt = (last.melt_fraction if last.melt_fraction is not None else
+                    np.array([float(s == "soft") for s in last.stiffness]))
+            self._moving_mode = bend_mode(v, melt)
         turning = bool(np.any(np.asarray(y.wheel_speed_rad_s, dtype=float)))
         mode = self._moving_mode if turning else mode_of(last.stiffness)
         soft = (last.stiffness[0] == "soft", last.stiffness[1] == "soft")
