@@ -35,8 +35,7 @@ import numpy as np
 from twosr_mpc.config.params import Robot
 from twosr_mpc.config.tasks import wrap_angle
 from twosr_mpc.errors import InputError
-from twosr_mpc.model.camera import CameraFrame
-from twosr_mpc.model.geometry import end_frames_sym
+from twosr_mpc.model.camera import CameraFrame, marker_poses_sym
 from twosr_mpc.model.kinematics import check_model, jacobian_sym, rk4_step
 from twosr_mpc.model.modes import as_sigma, input_columns
 from twosr_mpc.model.wheels import configuration_matrix_sym
@@ -115,15 +114,7 @@ def _motion_function(robot: Robot, model: str, mode: tuple[int, int]) -> ca.Func
 def _marker_function(robot: Robot) -> ca.Function:
     """q -> (the three markers' world poses stacked (9), their Jacobian (9, 5))."""
     q = ca.SX.sym("q", 5)
-    offset = robot.sensors.lu_marker_offset_m
-    frames = end_frames_sym(q[3], q[4], robot.geometry)
-    c, s = ca.cos(q[2]), ca.sin(q[2])
-    rows = [q[0], q[1], q[2]]
-    for j, (x, y, th) in enumerate(frames):
-        out_x = -offset if j == 0 else offset
-        mx, my = x + ca.cos(th) * out_x, y + ca.sin(th) * out_x
-        rows += [q[0] + c * mx - s * my, q[1] + s * mx + c * my, q[2] + th]
-    z = ca.vertcat(*rows)
+    z = marker_poses_sym(q, robot)
     return ca.Function("markers", [q], [z, ca.jacobian(z, q)])
 
 

@@ -39,7 +39,7 @@ from twosr_mpc.model.geometry import end_frames_sym
 from twosr_mpc.model.modes import as_q
 
 __all__ = ["MARKERS", "GAUSS_NEWTON_STEPS", "CameraFrame", "Camera", "marker_poses",
-           "relative_marker_poses", "configuration_from_markers"]
+           "marker_poses_sym", "relative_marker_poses", "configuration_from_markers"]
 
 #: The markers of a frame, in the order of its rows.
 MARKERS = ("body", "lu1", "lu2")
@@ -104,16 +104,31 @@ def relative_marker_poses(q: object, robot: Robot) -> np.ndarray:
     return np.array([np.asarray(f.local[j](qa[3 + j])).ravel() for j in (0, 1)])
 
 
+def marker_poses_sym(q: ca.SX, robot: Robot) -> ca.SX:
+    """The three markers' world poses stacked ``(x, y, theta)`` per marker in :data:`MARKERS`
+    order, shape (9,), as a CasADi expression of q (the angles not wrapped): the body marker
+    at {b0}, each LU marker ``lu_marker_offset_m`` outwards from its end frame."""
+    offset = robot.sensors.lu_marker_offset_m
+    frames = end_frames_sym(q[3], q[4], robot.geometry)
+    c, s = ca.cos(q[2]), ca.sin(q[2])
+    rows = [q[0], q[1], q[2]]
+    for j, (x, y, th) in enumerate(frames):
+        out_x = -offset if j == 0 else offset
+        mx, my = x + ca.cos(th) * out_x, y + ca.sin(th) * out_x
+        rows += [q[0] + c * mx - s * my, q[1] + s * mx + c * my, q[2] + th]
+    return ca.vertcat(*rows)
+
+
+@functools.lru_cache(maxsize=16)
+def _world_markers(robot: Robot) -> ca.Function:
+    q = ca.SX.sym("q", 5)
+    return ca.Function("markers", [q], [marker_poses_sym(q, robot)])
+
+
 def marker_poses(q: object, robot: Robot) -> np.ndarray:
     """The three markers' world poses ``(x, y, theta)`` (rows in :data:`MARKERS` order) of the
     configuration q, without noise, shape (3, 3)."""
-    qa = as_q(q)
-    c, s = math.cos(qa[2]), math.sin(qa[2])
-    out = np.empty((3, 3))
-    out[0] = qa[:3]
-    for j, (x, y, th) in enumerate(relative_marker_poses(qa, robot)):
-        out[1 + j] = (qa[0] + c * x - s * y, qa[1] + s * x + c * y, qa[2] + th)
-    return out
+    return np.asarray(_world_markers(robot)(as_q(q))).reshape(3, 3)
 
 
 def _fit_curvature(robot: Robot, j: int, rel: np.ndarray, sigma_p: float,
