@@ -43,6 +43,28 @@ def test_mpc_reaches_paper_task_and_beats_greedy(robot, paper_run, name):
     assert max(res.heater_switches) <= MPC_HEATER_SWITCHES_PER_SEGMENT
 
 
+#: Under the camera the MPC may take at most this much longer than with the exact
+#: configuration (the issue's median target, here on one task and seed).
+CAMERA_TIME_RATIO = 1.05
+
+
+@pytest.mark.closed_loop
+def test_mpc_reaches_a_paper_task_under_the_camera(robot, paper_run):
+    """paper-1 with the camera of the robot file's [sensors] (seed 0): reached, judged on the
+    truth, within 1.05 x its time with the exact configuration; the estimate at the end within
+    the tolerances too, and nothing moved while a segment was part-molten."""
+    ideal = paper_run("paper-1", "mpc")
+    res = solve(find_case("paper-1", robot), robot, "mpc",
+                plant_options=PlantOptions(sensors="paper", seed=0))
+    assert res.success, res.status
+    assert res.sensors == "paper" and res.final_error.within(robot.tolerances)
+    assert res.estimated_final_error is not None
+    assert res.estimated_final_error.within(robot.tolerances)
+    assert res.task_time_s <= CAMERA_TIME_RATIO * ideal.task_time_s
+    assert res.part_molten_moves == 0 and res.planner_status.get("greedy", 0) == 0
+    assert max(res.heater_switches) <= MPC_HEATER_SWITCHES_PER_SEGMENT
+
+
 #: The MPC's heater-switch bound on these tasks: one heating cycle a segment, and a heater
 #: switches once per intended transition (the latch), so on and off at most.
 MPC_HEATER_SWITCHES_PER_SEGMENT = 2
