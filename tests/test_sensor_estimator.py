@@ -168,17 +168,18 @@ def test_under_the_camera_the_estimate_carries_its_covariance_and_resolution(rob
     assert x.soft_curvature_sigma > 0
 
 
-@pytest.mark.parametrize(("v", "melt", "mode"), [
+@pytest.mark.parametrize(("melt", "sigma", "mode"), [
     # the MPC bends VSS2 while it heats VSS1 (still solid): Case 1 of LU2, not both soft
-    ((0.0, 0.05), (0.0, 1.0), (0, 1)),
-    ((0.0, 0.05), (0.2, 1.0), (0, 1)),
-    # both molten: LU2 alone drives a both-soft body, whatever the labels say
-    ((0.0, 0.05), (0.97, 1.0), (1, 1)),
-    # a driven segment moves soft even while the estimate doubts it (after a failed bend)
-    ((0.05, 0.0), (0.4, 0.0), (1, 0)),
-    ((0.05, 0.05), (0.3, 0.6), (1, 1)),
+    ((0.0, 1.0), (1, 1), (0, 1)),
+    ((0.2, 1.0), (1, 1), (0, 1)),
+    # both molten: a both-soft body, whatever the command or the labels say
+    ((0.97, 1.0), (1, 0), (1, 1)),
+    # greedy bends VSS2 with both LUs (Case 1 and Case 2): VSS1 stays rigid
+    ((0.0, 1.0), (0, 1), (0, 1)),
+    # neither looks molten but the wheels of a bend turn: the command's stiffness
+    ((0.3, 0.1), (1, 0), (1, 0)),
 ])
-def test_a_bend_moves_the_segments_it_drives_and_those_likely_molten(v, melt, mode):
+def test_a_bend_moves_the_segments_likely_molten(melt, sigma, mode):
     from twosr_mpc.estimators.sensor import bend_mode
 
-    assert bend_mode(np.array([*v, 0.0, 0.0, 0.0]), np.array(melt)) == mode
+    assert bend_mode(np.array(melt), sigma) == mode

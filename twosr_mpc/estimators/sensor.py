@@ -96,23 +96,24 @@ class SensorOptions:
         require_number(self.probe_ratio, "sensor option probe_ratio", maximum=1.0)
 
 
-def bend_mode(v: np.ndarray, melt_fraction: np.ndarray) -> tuple[int, int]:
-    """The mode a bend ``v`` moves the robot in, with the segments' estimated melt fractions.
-
-    A segment whose LU speed the bend uses is soft: the wheels would not turn it otherwise,
-    whatever the estimator calls it just then (such as "transitioning" for a while after a
-    bend that moved nothing). The other segment is soft when it is more likely molten than
+def bend_mode(melt_fraction: np.ndarray, sigma: tuple[int, int]) -> tuple[int, int]:
+    """The mode a bend moves the robot in: each segment soft when it is more likely molten than
     solid (its estimated melt fraction above one half). The wheels turn only while no segment
-    is part-molten, so each is one or the other.
+    is part-molten, so each is one or the other. When neither looks molten, the command's
+    stiffness ``sigma`` (something must be soft for the wheels of a bend to turn).
 
-    Neither the command's stiffness nor the estimator's labels decide. A planner may heat the
-    next segment while it bends this one (the MPC does), and that segment is still solid:
-    taken soft, the filter moved the body with the bend, 0.08 rad and 2.5 1/m off within half a
-    second on paper-5. And a segment the estimator calls transitioning after a failed bend may
-    be molten: taken solid, greedy's Case-3 bend on paper-5 went unseen, and the run stalled.
+    Neither the LU speeds the bend uses (a one-soft mode uses both: the other unit's speed is a
+    Case-2 motion about the rigid segment), nor the command's stiffness, nor the estimator's
+    labels decide. A planner may heat the next segment while it bends this one (the MPC does),
+    and that segment is still solid: taken soft, the filter moved the body with the bend,
+    0.08 rad and 2.5 1/m off within half a second on paper-5. The estimator calls a segment
+    transitioning for a while after a bend that moved nothing, though it may be molten: taken
+    solid, a bend the alloy let go within that while left the estimate 7 1/m off. And a bend
+    whose other LU moves is no sign that the other segment is soft: taken so, greedy's paper-5
+    went 16 1/m off and stalled.
     """
-    return (int(bool(v[0]) or float(melt_fraction[0]) > 0.5),
-            int(bool(v[1]) or float(melt_fraction[1]) > 0.5))
+    soft = (int(float(melt_fraction[0]) > 0.5), int(float(melt_fraction[1]) > 0.5))
+    return soft if any(soft) else (int(sigma[0]), int(sigma[1]))
 
 
 class SensorEstimator:
@@ -224,7 +225,7 @@ class SensorEstimator:
         elif np.any(v[list(SOFT_COLUMNS)]):  # a bend: the segments it drives move soft
             melt = (last.melt_fraction if last.melt_fraction is not None else
                     np.array([float(s == "soft") for s in last.stiffness]))
-            self._moving_mode = bend_mode(v, melt)
+            self._moving_mode = bend_mode(melt, (int(u.sigma[0]), int(u.sigma[1])))
         turning = bool(np.any(np.asarray(y.wheel_speed_rad_s, dtype=float)))
         mode = self._moving_mode if turning else mode_of(last.stiffness)
         soft = (last.stiffness[0] == "soft", last.stiffness[1] == "soft")
