@@ -268,16 +268,18 @@ KNOWN_COV = np.diag(np.square([1e-4, 1e-4, 1e-3, 0.02, 0.02]))
 SOFT_RESOLUTION = 0.19
 
 
-@pytest.mark.parametrize(("kappa_error", "melts"), [(0.3, False), (0.5, True)])
-def test_on_an_estimate_greedy_melts_only_for_an_error_a_bend_could_see(robot, kappa_error,
-                                                                         melts):
-    """A rigid segment's curvature error within DECISION_Z of the soft resolution is not worth
-    a heating cycle: the bend could not see it (chasing such errors, greedy melted each segment
-    in turn to the time limit on paper-3). With the exact configuration Algorithm 1 chases
-    every error, as the paper's does. Here VSS2 has just been bent to its target and 3 mm of
-    position are left: Algorithm 1's plain distance prefers bending VSS1 to driving."""
+@pytest.mark.parametrize(("kappa_error", "melts"), [(0.3, False), (0.9, False), (1.3, True)])
+def test_on_an_estimate_greedy_melts_a_rigid_segment_only_for_an_error_out_of_tolerance(
+        robot, kappa_error, melts):
+    """With the exact configuration Algorithm 1 chases every error, as the paper's does: its
+    bends leave none, so it never melts a segment again for one within tolerance. On an
+    estimate each bend leaves up to the noise: a rigid segment's curvature error confidently
+    within tolerance (0.9 + 2 x 0.02 <= 1) is not worth a heating cycle (chasing such errors,
+    greedy ran paper-3 to the time limit and paper-5 through a second cycle). Here VSS2 has
+    just been bent to its target and 3 mm of position are left: Algorithm 1's plain distance
+    prefers bending VSS1 to driving."""
     task = Task.from_arrays("t", [0, 0, 0, 0, 0], [0.003, 0.0, 0.0, kappa_error, 0.0], robot)
-    before = np.array([0.003, 0.0, 0.0, 0.0, -3.0])  # VSS2 3 1/m short, the pose on target
+    before = np.array([0.003, 0.0, 0.0, 0.0, 3.0])  # VSS2 3 1/m past, the pose on target
     after = np.array([0.0, 0.0, 0.0, 0.0, 0.0])      # VSS2 on target, 3 mm to drive
     vss2_soft = ("rigid", "soft")
     for cov, expect in ((None, (1, 0)), (KNOWN_COV, (1, 0) if melts else RIGID)):

@@ -171,6 +171,7 @@ class _Greedy:
         self._sigma = np.zeros(5)  # the estimate's standard deviations (zero: exact)
         self._cov: np.ndarray | None = None  # and its covariance (None: exact)
         self._band = np.zeros(5)  # the dead-band's sigmas (decision_sigma)
+        self._stiffness: tuple[str, str] = ("rigid", "rigid")  # as the estimate calls them
 
     def reset(self, task: Task) -> None:
         """Prepare for a new task: the robot rigid, no transition pending, the iteration count
@@ -187,11 +188,24 @@ class _Greedy:
         self._iterations = 0
 
     def _error(self, q: np.ndarray) -> np.ndarray:
-        """The error it steers by: within the estimate's noise, zero (:func:`deadband`)."""
+        """The error it steers by. On an estimate: within the estimate's noise, zero
+        (:func:`deadband`); and the curvature of a segment that is not soft, zero while it is
+        confidently within its tolerance (:data:`DECISION_Z` sigma to spare). Algorithm 1's
+        bends leave no error with the exact configuration, so it never melts a segment again
+        for one within tolerance; on an estimate each bend leaves up to the noise, and chasing
+        that cost greedy a second heating cycle on paper-5 (357.6 s against 291.3 s)."""
         if self._task is None:
             raise RuntimeError(f"{type(self).__name__} used before reset(task)")
         e = error_vector(q, self._task.target_q)
-        return deadband(e, self._band) if np.any(self._band) else e
+        if not np.any(self._band):
+            return e
+        e = deadband(e, self._band)
+        tol = self._task.tol(self.robot).curvature_per_m
+        for j in (0, 1):
+            settled = abs(e[3 + j]) + DECISION_Z * self._sigma[3 + j] <= tol
+            if self._stiffness[j] != "soft" and settled:
+                e[3 + j] = 0.0
+        return e
 
     def propose(self, q: np.ndarray, mode: Mode, weights: np.ndarray | None = None) -> Proposal:
         """The step proposed in one mode: ``(W J)^+ W lambda e`` over the mode's input columns
@@ -259,6 +273,7 @@ class _Greedy:
         self._sigma = q_sigma(y.q_covariance)
         self._cov = None if y.q_covariance is None else np.asarray(y.q_covariance, dtype=float)
         self._band = decision_sigma(y.q_covariance, y.soft_curvature_sigma)
+        self._stiffness = y.stiffness
         if confidently_within(q, self._task.target_q, self._sigma, self._task.tol(self.robot)):
             self._mode, self._pending = RIGID, None
             return Command(RIGID, np.zeros(5), info={"phase": "lock"})
