@@ -260,3 +260,33 @@ def test_cli_solves_with_each_greedy_planner(cli, tmp_path, planner):
     assert f"[{planner} planner, paper model]" in stdout
     data = json.loads(out.read_text())
     assert data["planner"] == planner and data["mode_sequence"] == AUTHORS_SEQUENCES["paper-1"]
+
+
+#: An estimate's covariance near the target, the shape rigid: the pose and the curvatures well
+#: known (sigma 0.1 mm, 1 mrad, 0.02 1/m), and the estimator's resolution of a soft curvature.
+KNOWN_COV = np.diag(np.square([1e-4, 1e-4, 1e-3, 0.02, 0.02]))
+SOFT_RESOLUTION = 0.19
+
+
+@pytest.mark.parametrize(("kappa_error", "melts"), [(0.3, False), (0.9, False), (1.3, True)])
+def test_on_an_estimate_greedy_melts_a_rigid_segment_only_for_an_error_out_of_tolerance(
+        robot, kappa_error, melts):
+    """With the exact configuration Algorithm 1 chases every error, as the paper's does: its
+    bends leave none, so it never melts a segment again for one within tolerance. On an
+    estimate each bend leaves up to the noise: a rigid segment's curvature error confidently
+    within tolerance (0.9 + 2 x 0.02 <= 1) is not worth a heating cycle (chasing such errors,
+    greedy ran paper-3 to the time limit and paper-5 through a second cycle). Here VSS2 has
+    just been bent to its target and 3 mm of position are left: Algorithm 1's plain distance
+    prefers bending VSS1 to driving."""
+    task = Task.from_arrays("t", [0, 0, 0, 0, 0], [0.003, 0.0, 0.0, kappa_error, 0.0], robot)
+    before = np.array([0.003, 0.0, 0.0, 0.0, 3.0])  # VSS2 3 1/m past, the pose on target
+    after = np.array([0.0, 0.0, 0.0, 0.0, 0.0])      # VSS2 on target, 3 mm to drive
+    vss2_soft = ("rigid", "soft")
+    for cov, expect in ((None, (1, 0)), (KNOWN_COV, (1, 0) if melts else RIGID)):
+        planner = GreedyPlanner(robot)
+        planner.reset(task)
+        extra = {} if cov is None else {"q_covariance": cov,
+                                        "soft_curvature_sigma": SOFT_RESOLUTION}
+        assert planner.make_step(Estimate(0.0, before, RIGID_STATE, **extra)).sigma == (0, 1)
+        u = planner.make_step(Estimate(1.0, after, vss2_soft, **extra))
+        assert u.sigma == expect and u.info.get("phase") == "wait" and not np.any(u.v)

@@ -43,6 +43,28 @@ def test_mpc_reaches_paper_task_and_beats_greedy(robot, paper_run, name):
     assert max(res.heater_switches) <= MPC_HEATER_SWITCHES_PER_SEGMENT
 
 
+#: Under the camera the MPC may take at most this much longer than with the exact
+#: configuration (the issue's median target, here on one task and seed).
+CAMERA_TIME_RATIO = 1.05
+
+
+@pytest.mark.closed_loop
+def test_mpc_reaches_a_paper_task_under_the_camera(robot, paper_run):
+    """paper-1 with the camera of the robot file's [sensors] (seed 0): reached, judged on the
+    truth, within 1.05 x its time with the exact configuration; the estimate at the end within
+    the tolerances too, and nothing moved while a segment was part-molten."""
+    ideal = paper_run("paper-1", "mpc")
+    res = solve(find_case("paper-1", robot), robot, "mpc",
+                plant_options=PlantOptions(sensors="paper", seed=0))
+    assert res.success, res.status
+    assert res.sensors == "paper" and res.final_error.within(robot.tolerances)
+    assert res.estimated_final_error is not None
+    assert res.estimated_final_error.within(robot.tolerances)
+    assert res.task_time_s <= CAMERA_TIME_RATIO * ideal.task_time_s
+    assert res.part_molten_moves == 0 and res.planner_status.get("greedy", 0) == 0
+    assert max(res.heater_switches) <= MPC_HEATER_SWITCHES_PER_SEGMENT
+
+
 #: The MPC's heater-switch bound on these tasks: one heating cycle a segment, and a heater
 #: switches once per intended transition (the latch), so on and off at most.
 MPC_HEATER_SWITCHES_PER_SEGMENT = 2
@@ -361,6 +383,40 @@ def test_a_bend_under_way_is_judged_where_it_will_rest(robot, kappa, coast, done
     (bend0, bend1), _ = planner._needs(q, ("soft", "rigid"))
     assert bend0 is (not done)
     assert bend1 is False
+
+
+@pytest.mark.parametrize(("kappa", "sigma", "stiffness", "done"), [
+    (14.5, 0.0, "soft", True),     # 0.5 short, exact: within the margin (0.9)
+    (14.5, 0.19, "soft", True),    # 0.5 + 2 x 0.19 = 0.88: within it with confidence
+    (14.5, 0.25, "soft", False),   # 0.5 + 2 x 0.25 = 1.00: not confidently: bend on
+    (14.05, 0.02, "rigid", True),  # a rigid segment: 0.95 + 2 x 0.02 within the tolerance
+    (14.05, 0.05, "rigid", False),  # 0.95 + 2 x 0.05 beyond it: it needs a bend
+])
+def test_on_an_estimate_a_segment_at_rest_is_done_only_with_confidence(robot, kappa, sigma,
+                                                                       stiffness, done):
+    """On an estimate a curvature at rest is done once its error plus DECISION_Z of its
+    standard deviation is within the margin (the tolerance itself for a segment that is not
+    soft); with the exact configuration, the plain rule."""
+    planner = MPCPlanner(robot)
+    planner.reset(_short_task(robot))  # target curvatures (15, 0), tolerance 1 1/m
+    planner._sigma = np.array([0.0, 0.0, 0.0, sigma, 0.0])
+    q = np.array([0.26, 0.25, 0.1, kappa, 0.0])
+    (bend0, bend1), _ = planner._needs(q, (stiffness, "rigid"))
+    assert bend0 is (not done)
+    assert bend1 is False
+
+
+def test_on_an_estimate_the_pose_is_done_only_with_confidence(robot):
+    """The pose is done once its error plus DECISION_Z sigma is within the pose margin (half
+    the tolerances, 1 mm and 0.01 rad)."""
+    planner = MPCPlanner(robot)
+    task = _short_task(robot)
+    planner.reset(task)
+    q = task.target_q.copy()
+    q[0] -= 0.0007  # 0.7 mm off in x
+    assert planner._needs(q, ("rigid", "rigid"))[1] is False
+    planner._sigma = np.array([1e-4, 2e-4, 0.0, 0.0, 0.0])  # 0.7 + 2 x 0.2 mm > 1 mm
+    assert planner._needs(q, ("rigid", "rigid"))[1] is True
 
 
 @pytest.mark.parametrize(("kappa", "done"), [

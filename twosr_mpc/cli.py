@@ -32,7 +32,7 @@ from twosr_mpc.model.modes import as_sigma, mode_name
 from twosr_mpc.model.wheels import WHEEL_RULES
 from twosr_mpc.plants import PLANTS
 from twosr_mpc.plants.faults import FAULTS, FaultSpec
-from twosr_mpc.plants.thermal import MAX_SLIP_SIGMA, PlantOptions
+from twosr_mpc.plants.thermal import MAX_SLIP_SIGMA, SENSOR_PROFILES, PlantOptions
 from twosr_mpc.simulate import solve
 
 __all__ = ["main", "build_parser"]
@@ -119,11 +119,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "eq. 1 (wheels 2 and 4 held; their skid is reported)")
     p.add_argument("--plant", default="thermal", choices=PLANTS,
                    help="thermal: stiffness follows the heaters (default); ideal: instant")
+    p.add_argument("--sensors", default=SENSOR_PROFILES[0], choices=SENSOR_PROFILES,
+                   help="what measures the configuration: ideal, exact (default); paper, the "
+                        "overhead camera of the robot file's [sensors] (thermal plant only)")
     p.add_argument("--slip", type=float, default=0.0, metavar="SIGMA",
                    help=f"relative wheel-slip noise (standard deviation, 0 to {MAX_SLIP_SIGMA:g}, "
                         "default 0)")
     p.add_argument("--seed", type=int, default=0,
-                   help="seed of the slip noise (an integer >= 0, default 0)")
+                   help="seed of the slip noise and of the camera's (an integer >= 0, default 0)")
     p.add_argument("--fault", action="append", default=[], metavar="KIND:INDEX[@T]",
                    help=f"inject a fault ({', '.join(FAULTS)}) into segment or wheel INDEX "
                         "from time T s on; repeatable")
@@ -190,6 +193,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="bench-out", metavar="DIR",
                    help="output directory: runs.jsonl, runs.csv, summary.md (default bench-out)")
     b.add_argument("--robot", metavar="FILE", help="robot TOML file (default: the prototype)")
+    b.add_argument("--sensors", default=SENSOR_PROFILES[0], choices=SENSOR_PROFILES,
+                   help="what measures the configuration: ideal (default) or paper, the "
+                        "camera (its noise seeded with each run's seed)")
     b.add_argument("--variations", type=int, default=0, metavar="N",
                    help="also run every task on N true robots sampled from the robot file's "
                         "[variation] table (seeds 0 .. N-1; default 0: the robot file's own)")
@@ -289,9 +295,12 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     _check_output(args.plot, (".png",), "--plot")
     _check_animation(args.animate, "--animate")
     require_number(args.slip, "--slip", strict=False, maximum=MAX_SLIP_SIGMA)
+    if args.sensors != "ideal" and args.plant != "thermal":
+        raise InputError(f"--sensors {args.sensors} needs the thermal plant (the {args.plant} "
+                         f"plant has no camera)")
     options = PlantOptions(slip_sigma=args.slip, seed=args.seed,
                            faults=tuple(parse_fault(f) for f in args.fault),
-                           wheel_rule=args.wheels)
+                           wheel_rule=args.wheels, sensors=args.sensors)
     robot = load_robot(args.robot)
     if args.variation is not None:
         from twosr_mpc.config.variation import sample_robot
@@ -468,7 +477,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     n_runs = len(tasks) * args.seeds * len(planners) * len(robots)
     if n_runs > MAX_BENCH_RUNS:
         raise InputError(f"the sweep would have {n_runs} runs, more than {MAX_BENCH_RUNS}")
-    runs = [BenchRun(task, planner, seed, args.model, args.slip, variation, oracle)
+    runs = [BenchRun(task, planner, seed, args.model, args.slip, variation, oracle, args.sensors)
             for task in tasks for seed in range(args.seeds) for planner in planners
             for variation, oracle in robots]
     if client is not None:

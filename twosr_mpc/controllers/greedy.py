@@ -36,6 +36,13 @@ import numpy as np
 
 from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
 from twosr_mpc.config.tasks import Task, error_vector, task_error
+from twosr_mpc.controllers.confidence import (
+    DECISION_Z,
+    confidently_within,
+    deadband,
+    decision_sigma,
+    q_sigma,
+)
 from twosr_mpc.errors import InputError, require_number
 from twosr_mpc.loop.interfaces import Command, Estimate
 from twosr_mpc.model.kinematics import get_kinematics
@@ -161,6 +168,10 @@ class _Greedy:
         self._mode: Mode = RIGID
         self._pending: Mode | None = None
         self._iterations = 0
+        self._sigma = np.zeros(5)  # the estimate's standard deviations (zero: exact)
+        self._cov: np.ndarray | None = None  # and its covariance (None: exact)
+        self._band = np.zeros(5)  # the dead-band's sigmas (decision_sigma)
+        self._stiffness: tuple[str, str] = ("rigid", "rigid")  # as the estimate calls them
 
     def reset(self, task: Task) -> None:
         """Prepare for a new task: the robot rigid, no transition pending, the iteration count
@@ -177,9 +188,24 @@ class _Greedy:
         self._iterations = 0
 
     def _error(self, q: np.ndarray) -> np.ndarray:
+        """The error it steers by. On an estimate: within the estimate's noise, zero
+        (:func:`deadband`); and the curvature of a segment that is not soft, zero while it is
+        confidently within its tolerance (:data:`DECISION_Z` sigma to spare). Algorithm 1's
+        bends leave no error with the exact configuration, so it never melts a segment again
+        for one within tolerance; on an estimate each bend leaves up to the noise, and chasing
+        that cost greedy a second heating cycle on paper-5 (357.6 s against 291.3 s)."""
         if self._task is None:
             raise RuntimeError(f"{type(self).__name__} used before reset(task)")
-        return error_vector(q, self._task.target_q)
+        e = error_vector(q, self._task.target_q)
+        if not np.any(self._band):
+            return e
+        e = deadband(e, self._band)
+        tol = self._task.tol(self.robot).curvature_per_m
+        for j in (0, 1):
+            settled = abs(e[3 + j]) + DECISION_Z * self._sigma[3 + j] <= tol
+            if self._stiffness[j] != "soft" and settled:
+                e[3 + j] = 0.0
+        return e
 
     def propose(self, q: np.ndarray, mode: Mode, weights: np.ndarray | None = None) -> Proposal:
         """The step proposed in one mode: ``(W J)^+ W lambda e`` over the mode's input columns
@@ -244,7 +270,11 @@ class _Greedy:
         if self._task is None:
             raise RuntimeError(f"{type(self).__name__}.make_step called before reset(task)")
         q = np.asarray(y.q, dtype=float)
-        if task_error(q, self._task.target_q).within(self._task.tol(self.robot)):
+        self._sigma = q_sigma(y.q_covariance)
+        self._cov = None if y.q_covariance is None else np.asarray(y.q_covariance, dtype=float)
+        self._band = decision_sigma(y.q_covariance, y.soft_curvature_sigma)
+        self._stiffness = y.stiffness
+        if confidently_within(q, self._task.target_q, self._sigma, self._task.tol(self.robot)):
             self._mode, self._pending = RIGID, None
             return Command(RIGID, np.zeros(5), info={"phase": "lock"})
         if self._pending is not None:
@@ -257,6 +287,13 @@ class _Greedy:
         current = y.mode if y.mode is not None else self._mode
         choice = self._choose(q, current)
         if choice is None:
+            if np.any(self._sigma) and task_error(q, self._task.target_q).within(
+                    self._task.tol(self.robot)):
+                # every error is within the estimate's noise but not yet with confidence
+                # within tolerance (a soft curvature walks): lock, and let the frames decide
+                # once the shape is rigid
+                self._mode, self._pending = RIGID, None
+                return Command(RIGID, np.zeros(5), info={"phase": "lock"})
             return Command(RIGID, np.zeros(5), status="stalled")
         best, proposal = choice
         self._mode = best
@@ -292,10 +329,22 @@ class GreedyPlanner(_Greedy):
         return float(np.linalg.norm(self._error(np.asarray(q, dtype=float))))
 
     def moves(self, q: np.ndarray, proposal: Proposal) -> bool:
-        """Line 12: whether the mode still moves the robot, ``|q - q*| > still_distance``."""
-        return proposal.feasible and float(
-            np.linalg.norm(proposal.q_next - np.asarray(q, dtype=float))
-        ) > self.options.still_distance
+        """Line 12: whether the mode still moves the robot, ``|q - q*| > still_distance``. On an
+        estimate it must also move it towards the target by more than the estimate can tell:
+        the step's predicted decrease of the distance, ``e . dq / |e|``, above ``DECISION_Z``
+        of its own standard deviation, ``sqrt(dq' P dq) / |e|`` (a step across the error, such
+        as a Case-3 bend against curvature errors of opposite signs, is still)."""
+        q = np.asarray(q, dtype=float)
+        dq = proposal.q_next - q
+        if not (proposal.feasible and float(np.linalg.norm(dq)) > self.options.still_distance):
+            return False
+        if self._cov is None:
+            return True
+        e = self._error(q)
+        norm = float(np.linalg.norm(e))
+        if norm == 0.0:
+            return False
+        return float(e @ dq) > DECISION_Z * math.sqrt(max(float(dq @ self._cov @ dq), 0.0))
 
     def _choose(self, q: np.ndarray, current: Mode) -> tuple[Mode, Proposal] | None:
         proposals = {mode: self.propose(q, mode) for mode in MODES}

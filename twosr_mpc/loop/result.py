@@ -37,7 +37,9 @@ SEGMENT_STATES = ("rigid", "soft", "transitioning")
 SUMMARY_KEYS = (
     "task", "planner", "model", "plant", "success", "status", "task_time_s", "switches",
     "heater_energy_j", "heater_switches", "heater_switches_max", "part_molten_moves",
-    "final_position_m", "final_orientation_rad", "final_curvature_per_m", "compute_p50_s",
+    "final_position_m", "final_orientation_rad", "final_curvature_per_m",
+    "estimate_final_position_m", "estimate_final_orientation_rad",
+    "estimate_final_curvature_per_m", "estimate_within_3_sigma_min", "compute_p50_s",
     "compute_p95_s", "compute_max_s", "wall_s", "planner_status",
 )
 
@@ -50,6 +52,10 @@ _STRING_KEYS = ("status", "planner", "model", "plant", "robot")
 _TASK_KEYS = ("name", "start", "target")
 _FINAL_ERROR_KEYS = ("position_m", "orientation_rad", "curvature_per_m")
 _COMPUTE_KEYS = ("total_s", "steps", "per_step_p50_s", "per_step_p95_s", "max_s")
+#: The coordinates of ``estimate_within_3_sigma``.
+_Q_KEYS = ("x_m", "y_m", "phi_rad", "kappa1_per_m", "kappa2_per_m")
+#: The parts of ``estimation`` (each a dict of :data:`_FINAL_ERROR_KEYS`).
+_ESTIMATION_PARTS = ("rms", "final")
 #: The trajectory's keys other than the plant's telemetry.
 _TRAJECTORY_KEYS = ("t", "q", "sigma", "stiffness", "v", "wheel_speed_rad_s")
 #: Widths of the telemetry the thermal plant records (any other telemetry: any width).
@@ -88,6 +94,13 @@ class ComputeStats:
                 "max_s": self.max_s}
 
 
+def _shares_from(d: Mapping[str, Any] | None) -> tuple[float, float, float, float, float] | None:
+    if d is None:
+        return None
+    x, y, phi, k1, k2 = (float(d[k]) for k in _Q_KEYS)
+    return (x, y, phi, k1, k2)
+
+
 def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
@@ -104,6 +117,12 @@ class RunResult:
     line and the benchmark do); ``stored_compute`` is the compute summary of a result rebuilt
     from its JSON (:meth:`from_dict`), which does not hold the per-step times: None means
     "summarise ``compute_s``".
+
+    Under the camera, ``estimated_final_error`` is the estimate's task error at the end,
+    ``estimation`` the estimate's error against the truth (RMS over the run and at its end) and
+    ``estimate_within_3_sigma`` the share of the steps, per coordinate (x, y, heading, each
+    curvature), at which the truth lay within three standard deviations of the estimate (None
+    when the configuration is measured exactly).
     """
 
     task: Task
@@ -130,6 +149,10 @@ class RunResult:
     final_error: TaskError = field(default_factory=lambda: TaskError(math.nan, math.nan, math.nan))
     wall_s: float | None = None
     stored_compute: ComputeStats | None = None
+    sensors: str = "ideal"
+    estimated_final_error: TaskError | None = None
+    estimation: dict[str, dict[str, float]] | None = None
+    estimate_within_3_sigma: tuple[float, float, float, float, float] | None = None
 
     @property
     def sigma(self) -> np.ndarray:
@@ -203,6 +226,13 @@ class RunResult:
             "saturated_steps": self.saturated_steps,
             "planner_status": dict(self.planner_status),
             "compute": compute,
+            "sensors": self.sensors,
+            "estimated_final_error": (None if self.estimated_final_error is None
+                                      else self.estimated_final_error.as_dict()),
+            "estimation": None if self.estimation is None else {
+                part: dict(values) for part, values in self.estimation.items()},
+            "estimate_within_3_sigma": None if self.estimate_within_3_sigma is None else dict(
+                zip(_Q_KEYS, self.estimate_within_3_sigma, strict=True)),
             "trajectory": traj,
         }
 
@@ -246,6 +276,14 @@ class RunResult:
             planner_status={str(k): int(v) for k, v in data["planner_status"].items()},
             final_error=TaskError(*(_float_or_nan(err[k]) for k in _FINAL_ERROR_KEYS)),
             wall_s=None if comp.get("wall_s") is None else float(comp["wall_s"]),
+            sensors=str(data.get("sensors", "ideal")),
+            estimated_final_error=None if data.get("estimated_final_error") is None else
+            TaskError(*(_float_or_nan(data["estimated_final_error"][k])
+                        for k in _FINAL_ERROR_KEYS)),
+            estimation=None if data.get("estimation") is None else {
+                part: {k: float(data["estimation"][part][k]) for k in _FINAL_ERROR_KEYS}
+                for part in _ESTIMATION_PARTS},
+            estimate_within_3_sigma=_shares_from(data.get("estimate_within_3_sigma")),
             stored_compute=ComputeStats(
                 total_s=float(comp["total_s"]), steps=int(comp["steps"]),
                 per_step_p50_s=float(comp["per_step_p50_s"]),
@@ -257,9 +295,13 @@ class RunResult:
         when the task was not reached, a non-finite final error None, ``wall_s`` None when not
         measured; ``switches`` is :attr:`stiffness_switches`, ``heater_switches`` the two
         heaters' switches together and ``heater_switches_max`` the most of one heater's;
-        ``compute_*`` the per-step p50, p95 and max of :attr:`compute`."""
+        ``estimate_final_*`` the estimate's errors against the truth at the end
+        (``estimation["final"]``), ``estimate_within_3_sigma_min`` the smallest of
+        :attr:`estimate_within_3_sigma` (None with the exact configuration); ``compute_*`` the
+        per-step p50, p95 and max of :attr:`compute`."""
         e = self.final_error
         c = self.compute
+        est = None if self.estimation is None else self.estimation["final"]
         return {
             "task": self.task.name, "planner": self.planner, "model": self.model,
             "plant": self.plant, "success": bool(self.success), "status": self.status,
@@ -271,6 +313,10 @@ class RunResult:
             "final_position_m": _finite_or_none(e.position_m),
             "final_orientation_rad": _finite_or_none(e.orientation_rad),
             "final_curvature_per_m": _finite_or_none(e.curvature_per_m),
+            **{f"estimate_final_{k}": None if est is None else _finite_or_none(est[k])
+               for k in _FINAL_ERROR_KEYS},
+            "estimate_within_3_sigma_min": (None if self.estimate_within_3_sigma is None
+                                            else min(self.estimate_within_3_sigma)),
             "compute_p50_s": c.per_step_p50_s, "compute_p95_s": c.per_step_p95_s,
             "compute_max_s": c.max_s, "wall_s": self.wall_s,
             "planner_status": dict(self.planner_status),
@@ -463,6 +509,29 @@ def validate(data: Any) -> None:
     _keys(err, _FINAL_ERROR_KEYS, "result['final_error']")
     for key in _FINAL_ERROR_KEYS:
         _number(err[key], f"final_error {key}", nullable=True)
+    # written since the camera (older results have none of these)
+    if not isinstance(data.get("sensors", "ideal"), str):
+        raise InputError(f"result sensors must be a string, got {short_repr(data['sensors'])}")
+    est = data.get("estimated_final_error")
+    if est is not None:
+        _keys(est, _FINAL_ERROR_KEYS, "result['estimated_final_error']")
+        for key in _FINAL_ERROR_KEYS:
+            _number(est[key], f"estimated_final_error {key}", nullable=True)
+    estimation = data.get("estimation")
+    if estimation is not None:
+        _keys(estimation, _ESTIMATION_PARTS, "result['estimation']")
+        for part in _ESTIMATION_PARTS:
+            _keys(estimation[part], _FINAL_ERROR_KEYS, f"result['estimation']['{part}']")
+            for key in _FINAL_ERROR_KEYS:
+                _number(estimation[part][key], f"estimation {part} {key}")
+    inside = data.get("estimate_within_3_sigma")
+    if inside is not None:
+        _keys(inside, _Q_KEYS, "result['estimate_within_3_sigma']")
+        for key in _Q_KEYS:
+            _number(inside[key], f"estimate_within_3_sigma {key}")
+            if not 0.0 <= float(inside[key]) <= 1.0:
+                raise InputError(f"result estimate_within_3_sigma {key} must be a share in "
+                                 f"[0, 1], got {inside[key]!r}")
     _number(data["heater_energy_j"], "result heater_energy_j")
     hs = data["heater_switches"]
     if not (isinstance(hs, (list, tuple)) and len(hs) == 2):

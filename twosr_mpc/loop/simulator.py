@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from twosr_mpc.config.params import Robot
-from twosr_mpc.config.tasks import Task, error_vector, task_error
+from twosr_mpc.config.tasks import Task, error_vector, task_error, wrap_angle
 from twosr_mpc.config.variation import variation_values
 from twosr_mpc.errors import require_number
 from twosr_mpc.estimators import default_estimator
@@ -82,6 +82,43 @@ def _weighted_error(robot: Robot, q: np.ndarray, target: np.ndarray) -> float:
     return float(np.linalg.norm(np.asarray(robot.weights) * error_vector(q, target)))
 
 
+def _estimation_error(q_hat: np.ndarray, q: np.ndarray) -> tuple[float, float, float]:
+    """How far the estimate is from the truth: position (Euclidean), heading (wrapped), the
+    larger curvature error."""
+    e = task_error(q_hat, q)
+    return (e.position_m, e.orientation_rad, e.curvature_per_m)
+
+
+def _estimation_summary(errors: list[tuple[float, float, float]]) -> dict[str, dict[str, float]]:
+    """The estimate's RMS error over the run and its error at the end, per kind of
+    coordinate."""
+    arr = np.asarray(errors, dtype=float)
+    names = ("position_m", "orientation_rad", "curvature_per_m")
+    rms = np.sqrt(np.mean(arr**2, axis=0))
+    return {"rms": {k: float(v) for k, v in zip(names, rms, strict=True)},
+            "final": {k: float(v) for k, v in zip(names, arr[-1], strict=True)}}
+
+
+def _within_3_sigma(x: Estimate, q: np.ndarray) -> np.ndarray | None:
+    """Per coordinate, whether the truth q lies within 3 standard deviations of the estimate
+    (None when the estimate has no covariance: the exact configuration)."""
+    if x.q_covariance is None:
+        return None
+    e = np.asarray(q, dtype=float) - np.asarray(x.q, dtype=float)
+    e[2] = wrap_angle(float(e[2]))
+    sd = np.sqrt(np.clip(np.diag(np.asarray(x.q_covariance, dtype=float)), 0.0, None))
+    return np.abs(e) <= 3.0 * sd
+
+
+def _shares(inside: list[np.ndarray | None]) -> tuple[float, float, float, float, float] | None:
+    """The share of the steps with a covariance at which each coordinate was within 3 sigma."""
+    steps = [i for i in inside if i is not None]
+    if not steps:
+        return None
+    m = np.mean(steps, axis=0)
+    return (float(m[0]), float(m[1]), float(m[2]), float(m[3]), float(m[4]))
+
+
 def run(controller: Controller, task: Task, plant: Plant,
         max_time_s: float = DEFAULT_MAX_TIME_S, watchdog: WatchdogOptions | None = None,
         max_wall_s: float | None = None, estimator: Estimator | None = None) -> RunResult:
@@ -89,8 +126,9 @@ def run(controller: Controller, task: Task, plant: Plant,
 
     The controller acts on the estimator's output (``estimator``; by default
     :func:`~twosr_mpc.estimators.default_estimator` for the controller's robot and the plant's
-    sensors); the watchdog reads the measured configuration and the success check the plant's
-    truth (its configuration and :attr:`~twosr_mpc.loop.interfaces.Plant.stiffness`).
+    sensors); the watchdog reads the estimated configuration (what the robot knows) and the
+    success check and the record the plant's truth (its configuration and
+    :attr:`~twosr_mpc.loop.interfaces.Plant.stiffness`).
 
     Statuses: ``"reached"`` (success), ``"max_time"``, a fault the plant detected
     (``"thermistor_fault"``, ``"heater_fault"``, ``"transition_timeout"``), ``"stalled"`` (the
@@ -114,7 +152,9 @@ def run(controller: Controller, task: Task, plant: Plant,
         estimator = default_estimator(controller.robot, y)
     x = estimator.reset(task, y)
     truth = plant.stiffness  # the plant's, for the success check and the record only
-    ts, qs, stiff = [y.t_s], [y.q], [truth]
+    ts, qs, stiff = [y.t_s], [plant.q.copy()], [truth]
+    est_errors = [_estimation_error(x.q, plant.q)]
+    inside = [_within_3_sigma(x, plant.q)]
     tele = {k: [v] for k, v in plant.telemetry().items()}
     vs: list[np.ndarray] = []
     omegas: list[np.ndarray] = []
@@ -127,7 +167,7 @@ def run(controller: Controller, task: Task, plant: Plant,
         if y.fault is not None:
             status = y.fault
             break
-        if truth == ("rigid", "rigid") and task_error(y.q, target).within(tol):
+        if truth == ("rigid", "rigid") and task_error(plant.q, target).within(tol):
             status = "reached"
             break
         if step == max_steps:
@@ -148,13 +188,15 @@ def run(controller: Controller, task: Task, plant: Plant,
             dog.options.moving_fraction * controller.robot.motors.max_wheel_speed_rad_s)
         y = plant.make_step(u)
         x = estimator.make_step(u, y)
-        goal, phase = _motion_goal(u, y.q, target)
-        stalled = dog.update(plant.dt_s, _weighted_error(robot, y.q, goal), moving, phase)
+        goal, phase = _motion_goal(u, x.q, target)
+        stalled = dog.update(plant.dt_s, _weighted_error(robot, x.q, goal), moving, phase)
         saturated += int(plant.saturated)
         vs.append(plant.last_v)
         omegas.append(plant.last_omega)
         ts.append(y.t_s)
-        qs.append(y.q)
+        qs.append(plant.q.copy())
+        est_errors.append(_estimation_error(x.q, plant.q))
+        inside.append(_within_3_sigma(x, plant.q))
         truth = plant.stiffness
         stiff.append(truth)
         for k, v in plant.telemetry().items():
@@ -189,4 +231,8 @@ def run(controller: Controller, task: Task, plant: Plant,
         true_robot=variation_values(robot, controller.robot),
         planner_status=planner_status,
         final_error=task_error(qs[-1], target),
+        sensors=str(getattr(getattr(plant, "options", None), "sensors", "ideal")),
+        estimated_final_error=task_error(x.q, target),
+        estimation=_estimation_summary(est_errors),
+        estimate_within_3_sigma=_shares(inside),
     )
