@@ -428,3 +428,33 @@ def test_a_segment_kept_warm_stays_solid_below_the_solidus(robot, seed):
             break
     assert plant.stiffness[0] == "soft"
     assert plant.heater_switches == (1, 0)
+
+
+def test_a_period_at_rest_is_what_the_general_step_gives(robot, monkeypatch):
+    """The plant's shortcut for wheels at rest and asked to stay so (most steps of a task)
+    gives what the allocation, slip, motion and collision step give for a zero command: the
+    same configuration, wheel speeds, encoder reading, allocator warm start and random
+    stream (with slip, whose noise is still drawn)."""
+    q0 = np.array([0.25, 0.25, 0.1, 10.0, -5.0])
+    drive = Command(RIGID, np.array([0.0, 0.0, 0.02, 0.01, 0.1]))
+    rest = Command(RIGID, np.zeros(5))
+    plants = [ThermalPlant(robot, options=PlantOptions(slip_sigma=0.1, seed=3)) for _ in (0, 1)]
+    general = plants[1]
+    monkeypatch.setattr(general, "_rest", lambda: general._drive(RIGID, [2, 3, 4], np.zeros(5)))
+    for p in plants:
+        p.reset(q0)
+        for _ in range(10):
+            p.make_step(drive)
+        while p._omega_motor.any():  # the motors spin down under their acceleration limit
+            p.make_step(rest)
+    for _ in range(20):
+        y = [p.make_step(rest) for p in plants]
+        a, b = plants
+        assert np.array_equal(a.q, b.q)
+        assert np.array_equal(np.abs(a.last_v), np.abs(b.last_v)) and not a.last_v.any()
+        assert np.array_equal(a.last_omega, b.last_omega)
+        assert np.array_equal(y[0].wheel_speed_rad_s, y[1].wheel_speed_rad_s)
+        assert np.array_equal(a._allocator._x, b._allocator._x)
+        assert np.array_equal(a._allocator._y, b._allocator._y)
+        assert a._rng.bit_generator.state == b._rng.bit_generator.state
+    assert not np.array_equal(plants[0].q, q0)  # it did drive first

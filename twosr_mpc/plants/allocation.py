@@ -481,6 +481,13 @@ class WheelAllocator:
         self.counts = {"passthrough": 0, "osqp": 0, "fallback": 0}
         self.last_osqp_status: str | None = None
 
+    def rest(self) -> None:
+        """Account for a period in which the wheels are at rest and asked to stay so: what
+        :meth:`allocate` does then (the zero command passes through), without building V."""
+        self.counts["passthrough"] += 1
+        self._x = np.zeros_like(self._x)
+        self._y = self._y_zero
+
     @property
     def nnz_A(self) -> int:
         """Structural nonzeros of the constraint matrix (25, whatever the mode)."""

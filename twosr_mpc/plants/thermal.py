@@ -312,6 +312,14 @@ class ThermalPlant:
             self.last_v, self.last_omega, self._omega_motor = np.zeros(5), np.zeros(4), np.zeros(4)
             self._wheel_reading = self._encoders.step(self.last_omega, self.dt_s)
             return
+        if not v_cmd.any() and not self._omega_motor.any():
+            self._rest()
+        else:
+            self._drive(mode, cols, v_cmd)
+
+    def _drive(self, mode: tuple[int, int], cols: list[int], v_cmd: np.ndarray) -> None:
+        """A period in which the wheels turn (or are asked to): the allocation, slip, a stalled
+        wheel, the motion and its self-collision check."""
         vmat = np.asarray(self._V(self.q, mode))
         mask = np.zeros(5)
         mask[cols] = 1.0
@@ -335,6 +343,17 @@ class ThermalPlant:
             self.q = q_next
         self.last_v, self.last_omega = v_act, omega_eff
         self._wheel_reading = self._encoders.step(omega_eff, self.dt_s)
+
+    def _rest(self) -> None:
+        """A period with the wheels at rest and asked to stay so (most of a task: the segments
+        heat or cool). Nothing moves; it is what the general step gives then, without its
+        CasADi calls (the slip noise is still drawn, so the random stream is the same)."""
+        self._allocator.rest()
+        omega = np.zeros(4)
+        if self.options.slip_sigma > 0:
+            self._rng.standard_normal(4)
+        self.last_v, self.last_omega = np.zeros(5), omega
+        self._wheel_reading = self._encoders.step(omega, self.dt_s)
 
     def _band_of(self, measured_c: float) -> str:
         """The band a reading is in: ``"soft"`` above the liquidus, ``"rigid"`` below the
