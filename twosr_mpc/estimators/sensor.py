@@ -202,8 +202,7 @@ class SensorEstimator:
                      temperature_c=belief.temperature_c, predictor=self.filter.predictor,
                      soft_wait_s=self._soft_wait(y.t_s, stiffness), fault=y.fault,
                      q_covariance=cov,
-                     soft_curvature_sigma=(0.0 if self.configuration is None
-                                           else self._soft_resolution))
+                     soft_curvature_sigma=self._soft_resolution)
         self._last = x
         return x
 
@@ -222,7 +221,7 @@ class SensorEstimator:
         v = np.asarray(u.v, dtype=float)
         if np.any(v[list(RIGID_COLUMNS)]):  # a body twist drives the rigid robot only
             self._moving_mode = RIGID
-        elif np.any(v[list(SOFT_COLUMNS)]):  # a bend: the segments it drives move soft
+        elif np.any(v[list(SOFT_COLUMNS)]):  # a bend: in the mode the melt fractions give
             melt = (last.melt_fraction if last.melt_fraction is not None else
                     np.array([float(s == "soft") for s in last.stiffness]))
             self._moving_mode = bend_mode(melt, (int(u.sigma[0]), int(u.sigma[1])))
@@ -280,6 +279,7 @@ class SensorEstimator:
             raise InputError("the sensor estimator needs thermistor readings")
         self._reset_state(y0.t_s)
         self.configuration = None
+        self._soft_resolution = 0.0
         if y0.q is None:  # the camera: the filter starts from the task's start
             self.configuration = ConfigurationEKF(self.robot, self.model,
                                                   self.options.configuration)
