@@ -35,6 +35,7 @@ import numpy as np
 from twosr_mpc.config.params import Robot
 from twosr_mpc.config.tasks import wrap_angle
 from twosr_mpc.errors import InputError
+from twosr_mpc.model.bound import BoundFunction
 from twosr_mpc.model.camera import CameraFrame, marker_poses_sym
 from twosr_mpc.model.kinematics import check_model, jacobian_sym, rk4_step
 from twosr_mpc.model.modes import as_sigma, input_columns
@@ -107,7 +108,8 @@ def _motion_function(robot: Robot, model: str, mode: tuple[int, int]) -> ca.Func
     jac = ca.Function("J", [q], [jacobian_sym(q, sig, robot, model)])
     q_next = rk4_step(lambda x: ca.mtimes(jac(x), v), q, h)
     return ca.Function(f"motion_{mode[0]}{mode[1]}", [q, w, h],
-                       [q_next, ca.jacobian(q_next, q), ca.jacobian(q_next, w)])
+                       [ca.densify(q_next), ca.densify(ca.jacobian(q_next, q)),
+                        ca.densify(ca.jacobian(q_next, w))])
 
 
 @functools.lru_cache(maxsize=16)
@@ -115,7 +117,7 @@ def _marker_function(robot: Robot) -> ca.Function:
     """q -> (the three markers' world poses stacked (9), their Jacobian (9, 5))."""
     q = ca.SX.sym("q", 5)
     z = marker_poses_sym(q, robot)
-    return ca.Function("markers", [q], [z, ca.jacobian(z, q)])
+    return ca.Function("markers", [q], [ca.densify(z), ca.densify(ca.jacobian(z, q))])
 
 
 #: The angle rows of the stacked marker measurement.
@@ -161,7 +163,8 @@ class ConfigurationEKF:
             self._p0 = np.diag(np.square([sp, sp, sa, k_sigma, k_sigma]))
         else:
             self._p0 = np.diag(np.square(np.asarray(opt.initial_sigma, dtype=float)))
-        self._markers = _marker_function(robot)
+        self._markers = BoundFunction(_marker_function(robot))
+        self._motion: dict[tuple[int, int], BoundFunction] = {}
         self._history: list[_Step] = []
         self.stale_frames = 0
         self.frames_used = 0
@@ -230,20 +233,23 @@ class ConfigurationEKF:
         if h <= 0.0:
             return x, p
         q_noise = np.zeros((5, 5))
+        f_q: np.ndarray | None = None  # None: the identity
         if mode is None or not omega.any():
             # nothing could move, or no encoder counted a step: the robot stood still (a
             # wheel's count errors telescope, so a step without counts adds no odometry error)
-            x_next, f_q = x, np.eye(5)
+            x_next = x
         else:
-            out = _motion_function(self.robot, self.model, mode)(x, omega, h)
-            x_next = np.asarray(out[0]).ravel()
-            f_q, g = np.asarray(out[1]), np.asarray(out[2])
+            motion = self._motion.get(mode)
+            if motion is None:
+                motion = self._motion[mode] = BoundFunction(
+                    _motion_function(self.robot, self.model, mode))
+            x_next, f_q, g = motion(x, omega, h)
             var_w = self._enc_sigma**2 + (self.options.wheel_slip_rel * np.asarray(omega))**2
             q_noise += g @ np.diag(var_w) @ g.T
         for j in (0, 1):
             if soft[j]:
                 q_noise[3 + j, 3 + j] += self.options.soft_curvature_sigma**2 * h
-        p_next = f_q @ p @ f_q.T + q_noise
+        p_next = (p if f_q is None else f_q @ p @ f_q.T) + q_noise
         return x_next, 0.5 * (p_next + p_next.T)
 
     def predict(self, mode: object, omega_rad_s: object, dt_s: float,
@@ -302,8 +308,7 @@ class ConfigurationEKF:
                 frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:
         """The Kalman update with the stacked marker poses (Joseph form)."""
         z = np.asarray(frame.markers, dtype=float).ravel()
-        out = self._markers(x)
-        z_hat, h = np.asarray(out[0]).ravel(), np.asarray(out[1])
+        z_hat, h = self._markers(x)
         innov = z - z_hat
         for r in _ANGLE_ROWS:
             innov[r] = wrap_angle(innov[r])

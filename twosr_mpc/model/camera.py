@@ -35,6 +35,7 @@ import numpy as np
 
 from twosr_mpc.config.params import Robot
 from twosr_mpc.errors import InputError
+from twosr_mpc.model.bound import BoundFunction
 from twosr_mpc.model.geometry import end_frames_sym
 from twosr_mpc.model.modes import as_q
 
@@ -122,7 +123,7 @@ def marker_poses_sym(q: ca.SX, robot: Robot) -> ca.SX:
 @functools.lru_cache(maxsize=16)
 def _world_markers(robot: Robot) -> ca.Function:
     q = ca.SX.sym("q", 5)
-    return ca.Function("markers", [q], [marker_poses_sym(q, robot)])
+    return ca.Function("markers", [q], [ca.densify(marker_poses_sym(q, robot))])
 
 
 def marker_poses(q: object, robot: Robot) -> np.ndarray:
@@ -223,6 +224,7 @@ class Camera:
     def __init__(self, robot: Robot, rng: np.random.Generator) -> None:
         self.robot = robot
         self._rng = rng
+        self._markers = BoundFunction(_world_markers(robot))
         sens = robot.sensors
         self.period_s = 1.0 / sens.camera_rate_hz
         self.latency_s = sens.camera_latency_s
@@ -256,7 +258,7 @@ class Camera:
             noise = np.empty((3, 3))
             noise[:, :2] = sens.marker_position_noise_m * self._rng.standard_normal((3, 2))
             noise[:, 2] = sens.marker_angle_noise_rad * self._rng.standard_normal(3)
-            markers = marker_poses(q_cap, self.robot) + noise
+            markers = self._markers(q_cap)[0].reshape(3, 3) + noise
             markers[:, 2] = [_wrap(a) for a in markers[:, 2]]
             self._in_flight.append(CameraFrame(
                 capture_s=capture, arrival_s=capture + self.latency_s, markers=markers,

@@ -58,7 +58,6 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -67,6 +66,7 @@ import numpy as np
 
 from twosr_mpc.config.params import Robot
 from twosr_mpc.errors import InputError, require_count
+from twosr_mpc.model.bound import bind
 from twosr_mpc.model.thermal import segment_constants
 
 __all__ = ["STATE_NAMES", "PARAM_NAMES", "NX", "NP", "SMOOTHING_K", "MAX_SUBSTEPS",
@@ -276,72 +276,6 @@ def thermal_sym(robot: Robot, n_substeps: int = 1) -> ThermalSym:
     return ThermalSym(step=step, jac_x=jac_x, jac_theta=jac_theta, linearised=lin,
                       linearised2=lin2, metal_temperature=t_metal, n_substeps=n,
                       smoothing_j=w0)
-
-
-def bind(function: ca.Function, inputs: list[np.ndarray],
-         outputs: list[np.ndarray]) -> Callable[[], None]:
-    """Bind numpy arrays to a Function's inputs and outputs: a call without arguments then
-    evaluates it in place (about 1 us instead of ~10 us through the Python API).
-
-    Parameters
-    ----------
-    function : casadi.Function
-    inputs, outputs : list of numpy.ndarray
-        One contiguous float64 array per input and output, of the Function's sizes; the memory
-        is read as the Function's matrix column by column (an (n, m) matrix is a C-ordered
-        numpy array of shape (m, n), or an F-ordered one of shape (n, m)). They must stay
-        alive, and must not be reallocated, while the returned callable is used; an output must
-        not share memory with an input.
-
-    Returns
-    -------
-    callable
-        ``evaluate()``: reads the inputs' current contents and writes the outputs.
-
-    Raises
-    ------
-    InputError
-        For arrays of the wrong number, size or type.
-    """
-    if len(inputs) != function.n_in() or len(outputs) != function.n_out():
-        raise InputError(f"{function.name()} takes {function.n_in()} inputs and "
-                         f"{function.n_out()} outputs, got {len(inputs)} and {len(outputs)}")
-    for i, arr in enumerate(inputs):
-        if not function.sparsity_in(i).is_dense():
-            raise InputError(f"{function.name()}: input {i} is not dense")
-        _check_buffer(arr, function.numel_in(i), f"input {i}")
-    for i, arr in enumerate(outputs):
-        if not function.sparsity_out(i).is_dense():
-            raise InputError(f"{function.name()}: output {i} is not dense")
-        _check_buffer(arr, function.numel_out(i), f"output {i}")
-    if not hasattr(function, "buffer"):  # pragma: no cover - a CasADi without FunctionBuffer
-
-        def evaluate() -> None:
-            args = [ca.DM(function.sparsity_in(i), np.ravel(a, order="K").tolist())
-                    for i, a in enumerate(inputs)]
-            for out, r in zip(outputs, function.call(args), strict=True):
-                np.ravel(out, order="K")[:] = np.asarray(r.nonzeros())
-
-        return evaluate
-    buf: Any
-    buf, trigger = function.buffer()
-    for i, arr in enumerate(inputs):
-        buf.set_arg(i, memoryview(arr))   # type: ignore[arg-type]
-    for i, arr in enumerate(outputs):
-        buf.set_res(i, memoryview(arr))   # type: ignore[arg-type]
-
-    def evaluate_buffer() -> None:
-        trigger()
-        _ = buf  # keep the buffer alive with the closure
-
-    return evaluate_buffer
-
-
-def _check_buffer(arr: Any, size: int, what: str) -> None:
-    if not isinstance(arr, np.ndarray) or arr.dtype != np.float64 or arr.size != size or not (
-            arr.flags.c_contiguous or arr.flags.f_contiguous) or not arr.flags.writeable:
-        raise InputError(f"{what} must be a contiguous, writeable float64 numpy array of {size} "
-                         f"numbers")
 
 
 def metal_temperature_c(robot: Robot, enthalpy_j: Any) -> np.ndarray:
