@@ -440,6 +440,31 @@ def test_a_case_3_bend_ends_for_both_segments_together(robot, kappa, done, monke
     assert bend0 is bend1 is (not done)
 
 
+
+@pytest.mark.parametrize(("hybrid", "stiffness", "bend_on"), [
+    (0, ("soft", "rigid"), True),      # 0's single bend: on to the curvature difference
+    (None, ("soft", "rigid"), False),  # one after the other: 0 is done at its own target
+    (1, ("soft", "rigid"), False),     # the single bend is 1's: 0's own target rules
+])
+def test_a_single_bend_goes_on_past_its_own_target_to_the_difference(
+        robot, hybrid, stiffness, bend_on, monkeypatch):
+    """Uniform-026: the curvatures change by -25.2 and +2.0 1/m. The hybrid plan bends segment
+    0 alone by the difference, -27.2, then both together by +2.0; on its way segment 0 passes
+    its own target, where it was judged done: the bend ended there, the plan fell back to one
+    bend after the other, and the task took 281.7 s instead of 255.3 s."""
+    planner = MPCPlanner(robot)
+    task = Task.from_arrays("opposite", [0.25, 0.25, 0.0, 4.0, -3.0],
+                            [0.26, 0.25, 0.1, -21.0, -1.0], robot)
+    planner.reset(task)
+    planner._plan = None if hybrid is None else _kinds_plan(0, hybrid=hybrid)
+    # resting where the wheels stop: on segment 0's own target, the difference 2 1/m short
+    monkeypatch.setattr(planner, "_coast", lambda q: np.array([-0.4, 0.0]))
+    q = np.array([0.25, 0.25, 0.0, -20.6, -3.0])
+    (bend0, bend1), _ = planner._needs(q, stiffness)
+    assert bend0 is bend_on
+    assert bend1 is True  # segment 1 has its 2 1/m still to go
+
+
 def test_a_bend_the_alloy_refused_is_asked_again_every_step(robot):
     """The estimator calls a segment soft after its dwell; when the bend asked of it moves
     nothing it calls it transitioning again for a retry period. Sampled robot 3's segment ends

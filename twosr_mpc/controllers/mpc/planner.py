@@ -260,7 +260,12 @@ class MPCPlanner:
         A soft segment at rest is done within ``curvature_margin`` of the tolerance. One being
         bent is judged where it will come to rest if its wheels are stopped now
         (:meth:`_coast`): done once that is within the motion's goal ball (``goal_radius``
-        of the tolerance, where the motion aims), or past the target but within the margin.
+        of the tolerance, where the motion aims), or past the target but within the margin;
+        but the single bend of a hybrid plan (:meth:`_single_bend`) goes on until the
+        curvature difference will rest in the ball, as its goal is the difference: when the two
+        changes differ in sign it passes its own target on the way (judged done there, it
+        ended on its own target, and the plan fell back to bending one after the other, with
+        a whole solidification between the bends).
         A Case-3 bend under way moves both curvatures alike (their difference stays what it
         is, possibly more than the ball allows): it is done for both once both will rest
         within the margin and their mean error within the ball (or past the target), and goes
@@ -301,10 +306,27 @@ class MPCPlanner:
                     rest = err - coast[j]
                     past = rest * err < 0.0  # it will come to rest beyond the target
                     limit = margin if past else tol.curvature_per_m * opt.goal_radius
-                    bend.append(bool(abs(rest) > limit))
+                    need = bool(abs(rest) > limit)
+                    if not need and self._single_bend(j, stiffness, e, sd):
+                        # a hybrid plan's single bend aims at the curvature difference: when the
+                        # two changes differ in sign it passes j's own target on the way there
+                        need = bool(abs(e[3 + j] - e[4 - j] - coast[j])
+                                    > tol.curvature_per_m * opt.goal_radius)
+                    bend.append(need)
         drive = bool(math.hypot(e[0], e[1]) + max(sd[0], sd[1]) > opt.pose_margin * tol.position_m
                      or abs(e[2]) + sd[2] > opt.pose_margin * tol.orientation_rad)
         return (bend[0], bend[1]), drive
+
+    def _single_bend(self, j: int, stiffness: tuple[str, str], e: np.ndarray,
+                     sd: np.ndarray) -> bool:
+        """Whether segment j's bend is the single bend of a hybrid plan: the plan's, j soft, and
+        the other not soft with a curvature still to change (confidently outside its
+        tolerance)."""
+        assert self._task is not None
+        b = 1 - j
+        return (self._plan is not None and self._plan.hybrid == j and stiffness[j] == "soft"
+                and stiffness[b] != "soft" and abs(e[3 + b]) + sd[3 + b]
+                > self._task.tol(self.robot).curvature_per_m)
 
     def _coast(self, q: np.ndarray) -> np.ndarray:
         """How far each curvature still moves if the wheels are stopped now (1/m). The motors
