@@ -15,6 +15,13 @@ least possible time on every task:
   minimum-time drive NLP on a fine grid (:class:`~twosr_mpc.controllers.mpc.drive.MinTimeDrive` with
   200 steps, the whole tolerance as the goal ball, from rest, a first step of 1 ms): a numerical
   optimum of the plant's own limits, not a proof, so this part of the ceiling is an estimate.
+
+A second column, the *set-point ceiling*, puts every task that reshapes a segment at the least
+time of a plan that keeps the heater switch bound and the robot file's set-points
+(:func:`twosr_mpc.analysis.hybrid_ceiling.setpoint_ceiling_s`: the hybrid plan's ceiling where
+the curvature changes are more than twice the tolerance apart, else the one-cycle plan's), with
+no margin anywhere: measured with the plant's own segment model, not proven for every
+controller. ``--no-setpoints`` leaves it out (it simulates the segment model for every task).
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ import numpy as np
 
 from twosr_mpc import load_robot
 from twosr_mpc.analysis.comparison import BASELINES, FASTER_GREEDY, baseline_row
+from twosr_mpc.analysis.hybrid_ceiling import setpoint_ceiling_s
 from twosr_mpc.config.suites import SUITE_GROUPS, find_case
 from twosr_mpc.controllers.mpc.drive import DriveOptions, MinTimeDrive
 
@@ -39,7 +47,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", help="runs.jsonl of a bench sweep with the mpc and greedy planners")
     parser.add_argument("--baseline", choices=BASELINES, default=FASTER_GREEDY)
+    parser.add_argument("--no-setpoints", action="store_true",
+                        help="leave out the set-point ceiling")
     args = parser.parse_args()
+    setpoints = not args.no_setpoints
     robot = load_robot()
     drive = MinTimeDrive(robot, options=DriveOptions(horizon=FINE_STEPS, max_cpu_s=60.0,
                                                      max_iter=1000))
@@ -50,10 +61,11 @@ def main() -> None:
         if r["success"]:
             by.setdefault(r["task"], {})[r["planner"]] = r
     print(f"baseline: {args.baseline}")
-    print("| tasks | segments reshaped | n | baseline mean (s) | MPC saving | ceiling |")
-    print("|---|---|---|---|---|---|")
+    print("| tasks | segments reshaped | n | baseline mean (s) | MPC saving | ceiling |"
+          + (" set-point ceiling |" if setpoints else ""))
+    print("|---|---|---|---|---|---|" + ("---|" if setpoints else ""))
     for name, prefix in SUITE_GROUPS:
-        kinds: dict[int, list[tuple[float, float, float]]] = {}
+        kinds: dict[int, list[tuple[float, float, float, float]]] = {}
         for task_name, pair in sorted(by.items()):
             base = baseline_row(pair, args.baseline)
             if not task_name.startswith(prefix) or "mpc" not in pair or base is None:
@@ -70,15 +82,18 @@ def main() -> None:
                                   FIRST_STEP_S)
                 if plan is not None:
                     best = max(best, plan.end_time_s)
+            held = setpoint_ceiling_s(task, robot) if setpoints and kind else None
             kinds.setdefault(kind, []).append(
-                (greedy, 1 - pair["mpc"]["task_time_s"] / greedy, 1 - best / greedy))
+                (greedy, 1 - pair["mpc"]["task_time_s"] / greedy, 1 - best / greedy,
+                 1 - (best if held is None else held) / greedy))
         every = [v for vals in kinds.values() for v in vals]
         for kind in sorted(kinds) + ["all"]:
             vals = every if kind == "all" else kinds[kind]
             if not vals or (kind == "all" and len(kinds) < 2):
                 continue
-            g, m, c = (statistics.mean(v[i] for v in vals) for i in range(3))
-            print(f"| {name} | {kind} | {len(vals)} | {g:.1f} | {m:.1%} | {c:.1%} |")
+            g, m, c, h = (statistics.mean(v[i] for v in vals) for i in range(4))
+            print(f"| {name} | {kind} | {len(vals)} | {g:.1f} | {m:.1%} | {c:.1%} |"
+                  + (f" {h:.1%} |" if setpoints else ""), flush=True)
 
 
 if __name__ == "__main__":

@@ -9,9 +9,11 @@ import pytest
 
 from twosr_mpc.analysis.bounds import task_time_lower_bound
 from twosr_mpc.analysis.hybrid_ceiling import (
+    cycle_ceiling,
     differential_steps,
     hybrid_schedule_ceiling,
     replay,
+    setpoint_ceiling_s,
 )
 from twosr_mpc.config.params import CONTROL_PERIOD_S
 from twosr_mpc.config.suites import find_case
@@ -64,3 +66,55 @@ def test_a_task_without_a_differential_part_has_no_hybrid_plan(robot):
     with pytest.raises(InputError, match="no hybrid plan"):
         hybrid_schedule_ceiling(find_case("paper-1", robot), robot)
 
+
+
+def _replay_cycle(plan, robot, cut_s: float) -> tuple[bool, float]:
+    """One segment of the nodal model heated at the soft set-point until ``cut_s``, then at
+    the rigid one: whether it is molten at every start of the plan's bend, and its first solid
+    sample after the cut, less the slack."""
+    import math
+
+    from twosr_mpc.analysis.bounds import THERMAL_SLACK_S
+    from twosr_mpc.model.thermal_nodes import NodalFibreThermal
+
+    th = robot.thermal
+    dt = CONTROL_PERIOD_S
+    melt, cut = round(plan.melt_s / dt), round(cut_s / dt)
+    sim = NodalFibreThermal(robot)
+    molten = True
+    for k in range(round(600.0 / dt)):
+        if melt <= k < melt + plan.bend_steps:
+            molten = molten and sim.stiffness[0] == "soft"
+        if k > cut and sim.stiffness[0] == "rigid":
+            return molten, k * dt - THERMAL_SLACK_S
+        sp = th.soft_setpoint_c if k < cut else th.rigid_setpoint_c
+        sim.step([sp, th.rigid_setpoint_c], dt)
+    return molten, math.inf
+
+
+@pytest.mark.parametrize("name", ["paper-1", "paper-2"])
+def test_the_one_cycle_ceiling_is_met_and_its_cut_the_earliest(robot, name, paper_run):
+    """paper-1 and paper-2 reshape one segment: the one-cycle plan replayed is molten through
+    its bend and done at its done time; cut a sample sooner it is not molten through it; it
+    lies between the proven bound and the MPC."""
+    task = find_case(name, robot)
+    plan = cycle_ceiling(task, robot)
+    molten, done = _replay_cycle(plan, robot, plan.cut_s)
+    assert molten and done == pytest.approx(plan.done_s, abs=REPLAY_TOL_S)
+    assert not _replay_cycle(plan, robot, plan.cut_s - CONTROL_PERIOD_S)[0]
+    bound = task_time_lower_bound(task, robot).total_s
+    assert bound <= plan.done_s == setpoint_ceiling_s(task, robot)
+    assert paper_run(name, "mpc").task_time_s >= plan.done_s
+
+
+def test_the_setpoint_ceiling_picks_the_plan_of_the_task(robot):
+    """A differential task gets the hybrid plan's ceiling; a task that reshapes nothing has
+    none; one with a differential part has no one-cycle plan."""
+    task = find_case("paper-4", robot)
+    assert setpoint_ceiling_s(task, robot) == hybrid_schedule_ceiling(task, robot).done_s
+    with pytest.raises(InputError, match="no one bend does it"):
+        cycle_ceiling(task, robot)
+    still = dataclasses.replace(task, target=task.start)
+    assert setpoint_ceiling_s(still, robot) is None
+    with pytest.raises(InputError, match="reshapes no segment"):
+        cycle_ceiling(still, robot)

@@ -40,6 +40,7 @@ bound.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -49,14 +50,15 @@ from twosr_mpc.analysis.bounds import (
     bend_distance,
     curvature_rate_limit,
     differential_step_count,
+    task_time_lower_bound,
 )
 from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
 from twosr_mpc.config.tasks import Task
 from twosr_mpc.errors import InputError
 from twosr_mpc.model.thermal_nodes import NodalFibreThermal
 
-__all__ = ["HORIZON_S", "HybridSchedule", "differential_steps", "hybrid_schedule_ceiling",
-           "replay"]
+__all__ = ["HORIZON_S", "HybridSchedule", "CycleSchedule", "differential_steps",
+           "hybrid_schedule_ceiling", "cycle_ceiling", "setpoint_ceiling_s", "replay"]
 
 #: How long any one segment is simulated at most (s): far beyond a heating cycle.
 HORIZON_S = 600.0
@@ -172,6 +174,7 @@ def _earliest(lo: int, hi: int, ok: Callable[[int], bool]) -> int:
     return hi
 
 
+@functools.lru_cache(maxsize=256)
 def _schedule(robot: Robot, first: int, n_single: int, n_joint: int) -> HybridSchedule:
     seg = _Segment(robot)
     dt = seg.dt
@@ -244,6 +247,97 @@ def hybrid_schedule_ceiling(task: Task, robot: Robot) -> HybridSchedule:
             best = plan
     assert best is not None
     return best
+
+
+
+@dataclass(frozen=True)
+class CycleSchedule:
+    """The one-cycle plan of :func:`cycle_ceiling`. Times in seconds from the start, sample
+    times.
+
+    Attributes
+    ----------
+    done_s : float
+        The first sample at which the bent segments are solid again, less the bound's
+        :data:`~twosr_mpc.analysis.bounds.THERMAL_SLACK_S`: the ceiling.
+    bend_steps : int
+        Steps of the bend (the largest of the reshaped segments' counts at the bound's rates).
+    melt_s, cut_s, solid_s : float
+        The first molten sample (the bend starts), the request back to rigid, the first solid
+        sample after it.
+    """
+
+    done_s: float
+    bend_steps: int
+    melt_s: float
+    cut_s: float
+    solid_s: float
+
+
+def cycle_ceiling(task: Task, robot: Robot) -> CycleSchedule:
+    """The least done time of a plan that reshapes ``task``'s segments in one heating cycle
+    each and one bend (one segment alone, or both together in Case 3), keeping the heater
+    switch bound and the robot file's set-points, with no margin anywhere.
+
+    The segments reshaped are heated at the soft set-point from t = 0 (the two segments are
+    one model, so both are molten at the same sample); the bend starts at the first molten
+    sample and takes as many steps as the bound's count for the segment that needs most
+    (its travel at :func:`~twosr_mpc.analysis.bounds.curvature_rate_limit`); the request goes
+    back to rigid at the earliest sample that keeps the segment molten at every start of a
+    bend step (found by bisection, the constraint monotone as in :func:`hybrid_schedule_ceiling`)
+    and the plan is done at its first solid sample after that. A task whose curvatures change
+    by amounts more than twice the tolerance apart cannot be done by one bend: its fastest
+    plan is the hybrid one (:func:`hybrid_schedule_ceiling`).
+
+    Raises
+    ------
+    InputError
+        For a task that reshapes no segment, or one with a differential part.
+    """
+    tol = task.tol(robot).curvature_per_m
+    s, g = task.start_q, task.target_q
+    reshaped = [j for j in (0, 1) if abs(g[3 + j] - s[3 + j]) > tol]
+    if not reshaped:
+        raise InputError(f"task {task.name!r} reshapes no segment: no heating cycle")
+    if differential_step_count(task, robot) is not None:
+        raise InputError(f"task {task.name!r} changes its curvatures by amounts more than "
+                         f"twice the tolerance apart: no one bend does it (a hybrid plan)")
+    n = max(max(1, math.ceil(bend_distance(s[3 + j], g[3 + j], robot, tol)
+                             / (curvature_rate_limit(robot, j) * CONTROL_PERIOD_S) - 1e-9))
+            for j in reshaped)
+    return _cycle_schedule(robot, n)
+
+
+@functools.lru_cache(maxsize=256)
+def _cycle_schedule(robot: Robot, n: int) -> CycleSchedule:
+    """The one-cycle plan with a bend of ``n`` steps (:func:`cycle_ceiling`)."""
+    seg = _Segment(robot)
+    dt = seg.dt
+    fresh = NodalFibreThermal(robot)
+    melt = seg.run(fresh, "soft", lambda k, m: m.stiffness[0] == "soft")[0]
+    last = melt + n - 1  # the bend's last step starts here
+    states = seg.run(fresh, "soft", lambda k, m: k >= last, keep=True)[2]
+    cut = _earliest(melt - 1, last,
+                    lambda c: seg.molten_between(states[c], melt - c, last - c))
+    solid = cut + seg.solid_after_cut(states[cut])
+    return CycleSchedule(done_s=solid * dt - THERMAL_SLACK_S, bend_steps=n, melt_s=melt * dt,
+                         cut_s=cut * dt, solid_s=solid * dt)
+
+
+def setpoint_ceiling_s(task: Task, robot: Robot) -> float | None:
+    """The least time of a plan that keeps the heater switch bound and the robot file's
+    set-points for a task that reshapes a segment: :func:`hybrid_schedule_ceiling` for a task
+    whose curvature changes are more than twice the tolerance apart, else
+    :func:`cycle_ceiling`; never below the proven bound (the motion, overlapping the heating,
+    can bind only there). ``None`` for a task that reshapes no segment."""
+    tol = task.tol(robot).curvature_per_m
+    if all(abs(task.target_q[3 + j] - task.start_q[3 + j]) <= tol for j in (0, 1)):
+        return None
+    if differential_step_count(task, robot) is not None:
+        done = hybrid_schedule_ceiling(task, robot).done_s
+    else:
+        done = cycle_ceiling(task, robot).done_s
+    return max(done, task_time_lower_bound(task, robot).total_s)
 
 
 def replay(plan: HybridSchedule, robot: Robot) -> dict[str, bool | float]:
