@@ -299,7 +299,8 @@ def test_differential_bound(robot):
     """paper-4 changes kappa1 by 23 and kappa2 by 19 1/m: the difference needs a bend of one
     segment alone, then a remelt of the other (or a solidification between), so its bound is
     melt + bend + remelt + solidify, above both segments' own. paper-3 changes both alike (a
-    joint Case-3 bend may do it) and the paper's model moves Case 3 otherwise: no such term."""
+    joint Case-3 bend may do it): no such term. The paper's model keeps phi(kappa1) -
+    phi(kappa2) in Case 3 instead: paper-4's changes are alike in it, paper-5's are not."""
     tl = bounds.thermal_limits(robot)
     lb = bounds.task_time_lower_bound(PAPER.get("paper-4"), robot)
     remelt = bounds.remelt_time_lower_bound(robot)
@@ -308,6 +309,10 @@ def test_differential_bound(robot):
     assert lb.differential_s <= tl.melt_s + remelt + tl.solidify_s + 1.0  # a short bend
     assert bounds.task_time_lower_bound(PAPER.get("paper-3"), robot).differential_s == 0.0
     assert bounds.differential_time_lower_bound(PAPER.get("paper-4"), robot, "paper") == 0.0
+    paper5 = bounds.task_time_lower_bound(PAPER.get("paper-5"), robot, "paper")
+    assert paper5.total_s == paper5.differential_s > paper5.thermal_s
+    assert bounds.differential_step_count(PAPER.get("paper-5"), robot, "paper") < (
+        bounds.differential_step_count(PAPER.get("paper-5"), robot))  # its K grows with kappa
     lumped = bounds.task_time_lower_bound(PAPER.get("paper-4"), robot, segments="lumped")
     assert lumped.differential_s > 0.0
     with pytest.raises(InputError, match="segments must be one of"):

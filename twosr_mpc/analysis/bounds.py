@@ -85,12 +85,15 @@ fully molten for at least ``b_j`` seconds of steps, and (3) be fully solid again
   The two segments have their own heaters, so their phases may overlap:
   ``T >= T_thermal = max_j T_j``.
 
-**Two segments whose curvatures change differently** (exact model). A bend needs the other
-segment fully solid (Cases 1 and 2) or fully molten too (Case 3), and in Case 3 the exact model
-moves both curvatures alike (the two rows of the Jacobian are equal), so the difference
-``D = kappa1 - kappa2`` changes only in *single* steps: one segment molten, the other fully
-solid. When ``|D_target - D_start| > 2 tol_kappa`` there are at least
-``n_D = ceil((|D_target - D_start| - 2 tol_kappa) / (max_j kappa_dot_max_j dt))`` single
+**Two segments whose curvatures change differently.** A bend needs the other segment fully
+solid (Cases 1 and 2) or fully molten too (Case 3), and a Case-3 bend keeps
+``D = phi(kappa1) - phi(kappa2)`` (:mod:`twosr_mpc.model.case3`: in the exact model the two
+curvature rows of the Jacobian are equal and ``phi`` is the identity, ``D = kappa1 - kappa2``; in
+the paper's model ``phi`` is the integral of ``K_3(0) / K_3``), so D changes only in *single*
+steps: one segment molten, the other fully solid. ``0 < phi' <= 1``, so a single step changes D
+by at most ``max_j kappa_dot_max_j dt``, and a configuration within the tolerance of the target
+has ``|D - D_target| <= 2 tol_kappa``. When ``|D_target - D_start| > 2 tol_kappa`` there are at
+least ``n_D = ceil((|D_target - D_start| - 2 tol_kappa) / (max_j kappa_dot_max_j dt))`` single
 steps. Let ``k*`` be the last one, with segment a molten and b fully solid.
 
 * If b is molten at some sample after ``k*``: b goes from solid to molten. Let ``t0`` be its
@@ -117,9 +120,7 @@ and bending both together in Case 3 (melt + bend + solidify + bend + solidify, t
 plan, is some 30 s longer). Assumption A2: at every sample at which a segment is fully solid,
 its coils and rods are at most ``T_hi``, the hottest any gets with the soft set-point held from
 t = 0 plus :data:`COIL_CEILING_MARGIN_K` (:func:`coil_ceiling_c`; 66.6 + 1 C on the prototype);
-the tests check it over random histories of the set-points. The paper's model moves the
-curvatures in Case 3 along a direction that changes with the shape, so this case is not used
-with it.
+the tests check it over random histories of the set-points.
 
 **Motion part.** In the rigid mode the body twist ``(u0, v0, r0)`` satisfies
 ``|V(q, (0, 0)) [0, 0, u0, v0, r0]|_inf <= omega_max``, V depending on the shape only. The body
@@ -164,6 +165,7 @@ from scipy.optimize import linprog
 from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
 from twosr_mpc.config.tasks import Task, wrap_angle
 from twosr_mpc.errors import InputError
+from twosr_mpc.model.case3 import case3_invariant
 from twosr_mpc.model.kinematics import LEVERS, check_model, get_kinematics
 from twosr_mpc.model.modes import RIGID
 from twosr_mpc.model.spiral import spiral_radius_m
@@ -775,27 +777,29 @@ def task_time_lower_bound(task: Task, robot: Robot, model: str = "exact",
                       reshape_any, binding, model, text)
 
 
-def differential_step_count(task: Task, robot: Robot) -> int | None:
+def differential_step_count(task: Task, robot: Robot, model: str = "exact") -> int | None:
     """``n_D`` (module docstring, two segments): the least number of steps with one segment
-    molten and the other fully solid that the exact model needs to change ``kappa1 - kappa2``
-    as the task asks; ``None`` when the task does not change both curvatures by amounts that
-    differ by more than twice the curvature tolerance."""
+    molten and the other fully solid that the model needs to change what a Case-3 bend keeps,
+    ``phi(kappa1) - phi(kappa2)`` (``kappa1 - kappa2`` in the exact model), as the task asks;
+    ``None`` when the task does not change both curvatures, or changes that difference by no
+    more than twice the curvature tolerance."""
     tol = task.tol(robot).curvature_per_m
     s, t = task.start_q, task.target_q
     if not all(abs(t[3 + j] - s[3 + j]) > tol for j in (0, 1)):
         return None
-    gap = abs((t[3] - t[4]) - (s[3] - s[4])) - 2.0 * tol
+    phi = case3_invariant(robot, check_model(model)).phi
+    gap = abs((phi(t[3]) - phi(t[4])) - (phi(s[3]) - phi(s[4]))) - 2.0 * tol
     if gap <= 0.0:
         return None
-    rate = max(curvature_rate_limit(robot, j) for j in (0, 1))
+    rate = max(curvature_rate_limit(robot, j, model) for j in (0, 1))
     return max(1, math.ceil(gap / (rate * CONTROL_PERIOD_S) - 1e-9))
 
 
 def differential_time_lower_bound(task: Task, robot: Robot, model: str = "exact",
                                   segments: str = "nodal") -> float:
     """``T_differential`` (s): the bound of a task whose two curvatures must both change, by
-    amounts that differ by more than twice the curvature tolerance (module docstring); 0 for any
-    other task and with the paper's model.
+    amounts whose difference (in what a Case-3 bend keeps) changes by more than twice the
+    curvature tolerance (module docstring); 0 for any other task.
 
     Parameters
     ----------
@@ -804,9 +808,7 @@ def differential_time_lower_bound(task: Task, robot: Robot, model: str = "exact"
     model : {"exact", "paper"}
     segments : {"nodal", "lumped"}
     """
-    if check_model(model) != "exact":
-        return 0.0
-    n_d = differential_step_count(task, robot)
+    n_d = differential_step_count(task, robot, model)
     if n_d is None:
         return 0.0
     dt = CONTROL_PERIOD_S

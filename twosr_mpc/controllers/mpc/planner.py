@@ -67,6 +67,7 @@ from twosr_mpc.controllers.mpc.schedule import (
 from twosr_mpc.errors import InputError, require_number
 from twosr_mpc.loop.interfaces import Command, Estimate
 from twosr_mpc.loop.watchdog import MOTION_GOAL
+from twosr_mpc.model.case3 import case3_invariant
 from twosr_mpc.model.collision import self_collision
 from twosr_mpc.model.kinematics import get_kinematics
 from twosr_mpc.model.modes import RIGID, RIGID_COLUMNS, curvature_limit
@@ -208,6 +209,7 @@ class MPCPlanner:
             self.motion.prepare(columns, mode)
         self._greedy = WeightedGreedyPlanner(robot, model, dt_s=self.dt_s)
         self._kin = get_kinematics(robot, model)
+        self._case3 = case3_invariant(robot, model)
         self._V = wheel_functions(robot)
         self._task: Task | None = None
         self._cold: tuple[tuple[float, float], tuple[float, float]] | None = None
@@ -266,10 +268,10 @@ class MPCPlanner:
         changes differ in sign it passes its own target on the way (judged done there, it
         ended on its own target, and the plan fell back to bending one after the other, with
         a whole solidification between the bends).
-        A Case-3 bend under way moves both curvatures alike (their difference stays what it
-        is, possibly more than the ball allows): it is done for both once both will rest
-        within the margin and their mean error within the ball (or past the target), and goes
-        on for both until then.
+        A Case-3 bend under way moves both curvatures together (what it keeps stays what it
+        is, :class:`~twosr_mpc.model.case3.Case3Invariant`, so the two errors may not both
+        fit the ball): it is done for both once both will rest within the margin and their
+        mean error within the ball (or past the target), and goes on for both until then.
         A segment that is not soft cannot change its curvature, so an error within the
         tolerance itself is final for it (a heating cycle of some 190 s is never spent on an
         error that already passes).
@@ -310,7 +312,7 @@ class MPCPlanner:
                     if not need and self._single_bend(j, stiffness, e, sd):
                         # a hybrid plan's single bend aims at the curvature difference: when the
                         # two changes differ in sign it passes j's own target on the way there
-                        need = bool(abs(e[3 + j] - e[4 - j] - coast[j])
+                        need = bool(abs(self._difference_error(q, e, j) - coast[j])
                                     > tol.curvature_per_m * opt.goal_radius)
                     bend.append(need)
         drive = bool(math.hypot(e[0], e[1]) + max(sd[0], sd[1]) > opt.pose_margin * tol.position_m
@@ -327,6 +329,18 @@ class MPCPlanner:
         return (self._plan is not None and self._plan.hybrid == j and stiffness[j] == "soft"
                 and stiffness[b] != "soft" and abs(e[3 + b]) + sd[3 + b]
                 > self._task.tol(self.robot).curvature_per_m)
+
+    def _difference_error(self, q: np.ndarray, e: np.ndarray, a: int) -> float:
+        """How far segment a's curvature is from where the two differ as the target's do, in
+        what a Case-3 bend keeps (:class:`~twosr_mpc.model.case3.Case3Invariant`): the exact
+        model keeps ``kappa1 - kappa2``, so this is ``e_a - e_b``; the paper's model keeps
+        ``phi(kappa1) - phi(kappa2)``."""
+        assert self._task is not None
+        if self._case3.identity:
+            return float(e[3 + a] - e[4 - a])
+        t = self._task.target_q
+        return self._case3.partner(float(q[4 - a]), float(t[3 + a]), float(t[4 - a])) - float(
+            q[3 + a])
 
     def _coast(self, q: np.ndarray) -> np.ndarray:
         """How far each curvature still moves if the wheels are stopped now (1/m). The motors
@@ -457,18 +471,24 @@ class MPCPlanner:
             bool(self._heater[j]) == on and self._x.stiffness[j] != settled for j in (0, 1))
 
     def _joint_target(self, q: np.ndarray) -> np.ndarray | None:
-        """The configuration a Case-3 bend aims at, when one does both segments' work: the
-        curvatures must change alike (Case 3 keeps kappa1 - kappa2), to within the curvature
-        margin, and stay within pi / l; ``None`` otherwise."""
+        """The configuration a Case-3 bend aims at, when one does both segments' work: the point
+        of its path centred on the target (the two errors equal and opposite; Case 3 keeps
+        what :class:`~twosr_mpc.model.case3.Case3Invariant` says, ``kappa1 - kappa2`` in the
+        exact model), where the two errors together are within the curvature margin, both
+        curvatures within pi / l; ``None`` otherwise."""
         assert self._task is not None
         target = self._task.target_q
         tol = self._task.tol(self.robot).curvature_per_m * self.options.curvature_margin
-        e = self._errors(q)
-        if abs(e[3] - e[4]) > tol:
-            return None
-        shift = 0.5 * (e[3] + e[4])
         goal = q.copy()
-        goal[3:] = q[3:] + shift
+        if self._case3.identity:
+            e = self._errors(q)
+            if abs(e[3] - e[4]) > tol:
+                return None
+            goal[3:] = q[3:] + 0.5 * (e[3] + e[4])
+        else:
+            goal[3:] = self._case3.centred(q[3:], target[3:])
+            if abs(goal[3] - target[3]) + abs(goal[4] - target[4]) > tol:
+                return None
         lim = curvature_limit((1, 1), self.robot.geometry)
         if np.any(np.abs(goal[3:]) > lim) or np.any(np.abs(q[3:]) > lim):
             return None
@@ -478,8 +498,8 @@ class MPCPlanner:
 
     def _case3_time_s(self, start: np.ndarray, goal: np.ndarray) -> float | None:
         """Seconds of a Case-3 bend (both LUs at the nominal speed) from ``start`` to ``goal``
-        (whose curvatures differ by the same amount), or ``None`` when it would run the body
-        into itself or cannot move."""
+        (on one Case-3 path: :class:`~twosr_mpc.model.case3.Case3Invariant`), or ``None``
+        when it would run the body into itself or cannot move."""
         if not self._path_free(start, goal):
             return None
         rates = []
@@ -514,13 +534,16 @@ class MPCPlanner:
 
     def _hybrid_goal(self, q: np.ndarray, a: int) -> np.ndarray | None:
         """Where segment a's single bend of a hybrid plan ends: kappa_a such that the
-        curvatures differ as the target's do (the Case-3 bend after it then reaches the target);
+        curvatures differ as the target's do, in what Case 3 keeps
+        (:meth:`Case3Invariant.partner <twosr_mpc.model.case3.Case3Invariant.partner>`; the
+        Case-3 bend after it then reaches the target);
         ``None`` when that configuration or the target is beyond the Case-3 limit pi / l, or the
         single bend would run the body into itself."""
         assert self._task is not None
         target, b = self._task.target_q, 1 - a
         mid = q.copy()
-        mid[3 + a] = q[3 + b] + target[3 + a] - target[3 + b]
+        mid[3 + a] = self._case3.partner(float(q[3 + b]), float(target[3 + a]),
+                                         float(target[3 + b]))
         lim = curvature_limit((1, 1), self.robot.geometry)
         if np.any(np.abs(mid[3:]) > lim) or np.any(np.abs(target[3:]) > lim):
             return None
@@ -745,7 +768,8 @@ class MPCPlanner:
                 if plan.hybrid == o:
                     e = self._errors(q)
                     tol = self._task.tol(self.robot).curvature_per_m
-                    out[s] = abs(e[3] - e[4]) > tol * self.options.curvature_margin
+                    out[s] = abs(self._difference_error(q, e, o)) > (
+                        tol * self.options.curvature_margin)
                 elif plan.hybrid is None:
                     out[s] = plan.cycle[o] and plan.first == o
             if needs_drive and plan.cycle[s] and plan.drive_before[s][0]:

@@ -26,7 +26,7 @@ segment that has just solidified is warmer, so these are upper bounds). The rule
 * a bend needs the segment molten: ``tb >= ta + melt``, ``te >= tb + w``;
 * a segment is solid again before its next cycle: ``ta[j,k+1] >= te[j,k] + solidify[j]``;
 * a bend needs the other segment fully solid, to anchor it (a part-molten alloy holds
-  nothing, and with both molten only Case 3 moves, which changes both curvatures alike): for
+  nothing, and with both molten only Case 3 moves, which changes both curvatures together): for
   every pair of cycles of the two segments, by ``y``, the first bend ends before the other
   segment stops being solid (``tb + w <= ta' + pre'``: the other may heat meanwhile, below its
   solidus) and the other's bend begins once the first is solid again
