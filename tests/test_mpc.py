@@ -465,47 +465,6 @@ def test_a_single_bend_goes_on_past_its_own_target_to_the_difference(
     assert bend1 is True  # segment 1 has its 2 1/m still to go
 
 
-class _GivenScheduler:
-    """A mode-layer solver that answers with the schedule it is given."""
-
-    def __init__(self, schedule) -> None:
-        self.schedule = schedule
-
-    def solve(self, problem):
-        return self.schedule
-
-
-@pytest.mark.parametrize(("power_sigma", "heater", "held"), [
-    ((0.2, 0.155), (0, 1), True),     # segment 2 heats, its power barely known: kept
-    ((0.2, 0.014), (0, 1), False),    # learnt: the new structure is taken
-    ((0.2, 0.2), (0, 0), False),      # nothing heats: nothing is committed yet
-])
-def test_a_plan_keeps_its_structure_while_a_heater_power_is_being_learnt(
-        robot, power_sigma, heater, held, monkeypatch):
-    """uniform-012: after 0.7 s of heating the filter put segment 2's power 16 % low (standard
-    deviation 0.16), the schedule dropped its hybrid plan for one bend after the other, and the
-    first heater of that latched: 282.8 s instead of 255.8 s."""
-    from twosr_mpc.loop.interfaces import Estimate
-
-    hybrid = _kinds_plan(0, hybrid=1)
-    sequential = _kinds_plan(0)
-    planner = MPCPlanner(robot, scheduler=_GivenScheduler(sequential))
-    planner.reset(_short_task(robot))
-    monkeypatch.setattr(planner, "_problem", lambda q, nb, nd: None)
-    planner._plan, planner._t_plan = hybrid, 0.0
-    planner._heater = heater
-    q = np.array([0.25, 0.25, 0.0, 0.0, 0.0])
-    x = Estimate(0.7, q, ("rigid", "rigid"), power_sigma=np.array(power_sigma))
-    status = planner._replan(x, q, (True, True), False, ("key",))
-    assert (planner._plan is hybrid) is held
-    assert status == ("shifted" if held else "mpc")
-    # a schedule of the same structure is always taken
-    planner._plan = hybrid
-    planner.scheduler = _GivenScheduler(_kinds_plan(0, hybrid=1))
-    assert planner._replan(x, q, (True, True), False, ("key",)) == "mpc"
-    assert planner._plan is not hybrid
-
-
 def test_a_bend_the_alloy_refused_is_asked_again_every_step(robot):
     """The estimator calls a segment soft after its dwell; when the bend asked of it moves
     nothing it calls it transitioning again for a retry period. Sampled robot 3's segment ends

@@ -82,9 +82,6 @@ MAX_RIGID_LAG_S = 3.0
 AMBIENT_TOL_C = 0.3
 POWER_TOL = 0.05
 LOSS_TOL = 0.05
-#: The power scale's standard deviation after the first reading, relative to its prior (the
-#: first tenth of a second of heating).
-PRIOR_POWER_SIGMA_RTOL = 0.05
 # remaining melt time predicted when the truth is half molten, against the truth's; where the
 # mismatch is one the filter adapts (room, coil, loss), and for the latent heat, which it does
 # not (a flat plateau cannot tell it): there the error is about the latent heat's over the
@@ -184,14 +181,13 @@ def _filter_run(name: str, seed: int) -> dict:
     ekf.reset(counts[0])
     hl_true = segment_constants(truth).liquid_enthalpy_j
     t_soft = tr["t"][np.argmax(tr["stiffness"][:, 0] == "soft")]
-    keys = ("h", "sigma", "belief", "ambient", "power", "loss", "power_sigma")
+    keys = ("h", "sigma", "belief", "ambient", "power", "loss")
     rec: dict[str, list] = {k: [] for k in keys}
     prediction = None
     for i in range(m):
         b = ekf.update(DT_S * FILTER_EVERY, rms[i], counts[i + 1])
         for key, value in zip(keys, (b.enthalpy_j, b.enthalpy_sigma_j, b.stiffness,
-                                     b.ambient_c, b.power_scale, b.loss_scale,
-                                     b.power_sigma), strict=True):
+                                     b.ambient_c, b.power_scale, b.loss_scale), strict=True):
             rec[key].append(value)
         if prediction is None and tr["h"][i, 0] >= 0.5 * hl_true:
             prediction = (ekf.predictor(0).time_to_state("soft", 0), t_soft - tr["t"][i])
@@ -433,22 +429,6 @@ def test_adapted_parameters_converge(name):
     np.testing.assert_allclose(r["ambient"][-1], room, atol=AMBIENT_TOL_C)
     np.testing.assert_allclose(r["power"][-1], p_true, atol=POWER_TOL)
     np.testing.assert_allclose(r["loss"][-1], g_true, atol=LOSS_TOL)
-
-
-@pytest.mark.parametrize("name", list(TRUTHS))
-def test_the_power_scale_is_learnt_while_heating(name):
-    """Its standard deviation starts at the prior's and falls below the MPC's learning
-    threshold (:attr:`MPCOptions.learning_power_sigma`) well before the segment is molten."""
-    from twosr_mpc.controllers import MPCOptions
-
-    r = _filter_run(name, SEEDS[0])
-    sigma = r["power_sigma"]
-    prior = ThermalEKFOptions().initial_power_sigma
-    np.testing.assert_allclose(sigma[0], prior, rtol=PRIOR_POWER_SIGMA_RTOL)
-    half = int(np.argmax(r["true_h"][:, 0] >= 0.5 * segment_constants(
-        _truth(name)["robot"]).liquid_enthalpy_j))
-    assert np.all(sigma[half] < MPCOptions().learning_power_sigma)
-    assert np.all(sigma[-1] < prior)
 
 
 @pytest.mark.parametrize("name", list(TRUTHS))

@@ -202,8 +202,7 @@ class SensorEstimator:
                      temperature_c=belief.temperature_c, predictor=self.filter.predictor,
                      soft_wait_s=self._soft_wait(y.t_s, stiffness), fault=y.fault,
                      q_covariance=cov,
-                     soft_curvature_sigma=self._soft_resolution,
-                     power_sigma=belief.power_sigma)
+                     soft_curvature_sigma=self._soft_resolution)
         self._last = x
         return x
 

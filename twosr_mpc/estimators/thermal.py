@@ -93,7 +93,6 @@ STATE_NAMES = ("enthalpy_j", "coil_c", "rod_c", "sensor_c", "ambient_c", "power_
 NZ = NX + NP
 _H, _TC, _TR, _TS, _TA, _P, _G = range(NZ)
 _HH, _TSTS, _TATA = _H * (NZ + 1), _TS * (NZ + 1), _TA * (NZ + 1)   # diagonal of a vec(P)
-_PP = _P * (NZ + 1)
 
 POWER_SCALE_RANGE = (0.2, 5.0)
 """The power scale's estimate is kept within this range (a wider error is a fault, not a
@@ -189,9 +188,6 @@ class ThermalBelief:
         The room temperature's estimate and its standard deviation (°C).
     power_scale, loss_scale : numpy.ndarray
         The heater power and loss scales' estimates.
-    power_sigma : numpy.ndarray
-        The power scale's standard deviation: its prior's (``initial_power_sigma``) until the
-        heater has run, then shrinking as the filter learns the heater's power.
     stiffness : tuple of str
         ``"soft"``, ``"rigid"`` or ``"transitioning"`` per segment, with the margin ``z``.
     rejected : numpy.ndarray of int
@@ -211,7 +207,6 @@ class ThermalBelief:
     loss_scale: np.ndarray
     stiffness: tuple[str, str]
     rejected: np.ndarray
-    power_sigma: np.ndarray
 
 
 def _phi(x: float) -> float:
@@ -561,13 +556,13 @@ class ThermalEKF:
             f = min(max(mu / hl, 0.0), 1.0)
             st[j] = ("soft" if mu - zm * sd >= (1.0 - MELT_EPS) * hl else
                      "rigid" if mu + zm * sd <= MELT_EPS * hl else "transitioning")
-            va, vp = float(p[j, _TATA]), float(p[j, _PP])
+            va = float(p[j, _TATA])
             rows.append((m1 / hl, s1 / hl, t_sol + dt_m * f + (mu - hl * f) / c_m, mu, sd,
                          float(z[j, _TS]), float(z[j, _TA]), math.sqrt(va) if va > 0.0 else 0.0,
-                         float(z[j, _P]), float(z[j, _G]), math.sqrt(vp) if vp > 0.0 else 0.0))
-        v = np.array(rows).T      # (11, 2): one array, the fields its rows
+                         float(z[j, _P]), float(z[j, _G])))
+        v = np.array(rows).T      # (10, 2): one array, the fields its rows
         return ThermalBelief(self._t, v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9],
-                             (st[0], st[1]), np.array(self._rejected, dtype=np.int64), v[10])
+                             (st[0], st[1]), np.array(self._rejected, dtype=np.int64))
 
     def adapted_robot(self, segment: int | None = None) -> Robot:
         """The robot with the estimated parameters: the room temperature, the coil resistance

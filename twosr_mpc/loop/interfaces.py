@@ -128,10 +128,6 @@ class Estimate:
         The standard deviation the estimator settles to on a soft segment's curvature (1/m;
         0 when the configuration is measured exactly): how finely a curvature can be judged
         while its alloy is molten, so the least error a bend can correct.
-    power_sigma : ndarray, shape (2,), optional
-        The standard deviation of each heater's power scale as the estimator knows it (its
-        prior's until the heater has run, smaller as the estimator learns it); ``None`` when
-        the estimator adapts no parameters.
     """
 
     t_s: float
@@ -145,7 +141,6 @@ class Estimate:
     fault: str | None = None
     q_covariance: np.ndarray | None = None
     soft_curvature_sigma: float = 0.0
-    power_sigma: np.ndarray | None = None
 
     @property
     def mode(self) -> tuple[int, int] | None:

@@ -83,13 +83,6 @@ PLANNER_STATUSES = ("mpc", "shifted", "greedy")
 _COLLISION_SAMPLES = 25
 
 
-def _structure(s: Schedule) -> tuple:
-    """What a schedule decides beyond its timing: a joint or hybrid plan (and whose single
-    bend), else which segment bends first, and how many cycles each segment runs."""
-    together = s.joint or s.hybrid is not None
-    return (s.joint, s.hybrid, None if together else s.first, tuple(len(c) for c in s.cycles))
-
-
 def _input_mode(v: np.ndarray) -> tuple[int, int]:
     """The mode an input ``[v1, v2, u0, v0, r0]`` of the MPC moves in: rigid when it drives the
     body, else the soft mode of the LU speeds it uses."""
@@ -118,10 +111,6 @@ class MPCOptions:
         ``"reach"`` stage cost): it enters it at speed rather than braking for the goal itself.
         Below ``pose_margin`` and ``curvature_margin``, so that a motion that has entered the
         ball is done.
-    learning_power_sigma : float
-        While a heater that is on (or keeps its segment warm) has a power scale the estimator
-        knows only to worse than this standard deviation, a re-plan keeps the running plan's
-        structure (:meth:`MPCPlanner._hold`).
     nominal_speed_fraction : float
         Fraction of the wheel-speed limit assumed when estimating motion times.
     anchor_margin_s : float
@@ -156,7 +145,6 @@ class MPCOptions:
     pose_margin: float = 0.5
     curvature_margin: float = 0.9
     goal_radius: float = 0.4
-    learning_power_sigma: float = 0.05
     nominal_speed_fraction: float = 0.7
     anchor_margin_s: float = 0.0
     stuck_after_s: float = 30.0
@@ -172,8 +160,7 @@ class MPCOptions:
         for name in ("replan_period_s", "heater_power_w", "settle_s", "prediction_step_s",
                      "stuck_after_s"):
             require_number(getattr(self, name), f"mpc option {name}")
-        for name in ("energy_weight_s_per_j", "switch_cost_s", "anchor_margin_s",
-                     "learning_power_sigma"):
+        for name in ("energy_weight_s_per_j", "switch_cost_s", "anchor_margin_s"):
             require_number(getattr(self, name), f"mpc option {name}", strict=False)
         for name in ("pose_margin", "curvature_margin", "nominal_speed_fraction"):
             v = getattr(self, name)
@@ -723,9 +710,6 @@ class MPCPlanner:
             schedule = self.scheduler.solve(self._problem(q, needs_bend, needs_drive))
         except InputError:
             schedule = None
-        if schedule is not None and self._hold(x, schedule):
-            self._failing_since = None
-            return "shifted"
         if schedule is not None:
             self._plan, self._t_plan = schedule, x.t_s
             self.schedules.append((x.t_s, schedule))
@@ -737,24 +721,6 @@ class MPCPlanner:
             self._plan = None  # no schedule for this long: the state has no plan of the mode
             return "greedy"    # layer's (e.g. both molten with no Case-3 bend to do): fall back
         return "shifted" if self._plan is not None else "greedy"
-
-    def _hold(self, x: Estimate, schedule: Schedule) -> bool:
-        """Whether to keep the running plan, shifted, rather than a new schedule of another
-        structure (:func:`_structure`), because a heater that is on (or keeping its segment
-        warm) has a power the estimator still knows to worse than ``learning_power_sigma``
-        (its standard deviation; the prior's is 0.2): a new structure would commit heaters,
-        which latch, on a prediction the next seconds revise. On uniform-012 the filter's
-        estimate after 0.7 s of warm heating put segment 2's power 16 % low (standard
-        deviation 0.16; 2 % high, 0.014, at 10.7 s), its melt 33 s later, and the schedule
-        dropped its hybrid plan for one bend after the other, whose first heater then latched:
-        282.8 s."""
-        plan = self._plan
-        sigma = x.power_sigma
-        if plan is None or sigma is None or _structure(schedule) == _structure(plan):
-            return False
-        limit = self.options.learning_power_sigma
-        return any((self._heater[j] or self._warm[j]) and float(sigma[j]) > limit
-                   for j in (0, 1))
 
     def _heaters(self, x: Estimate, q: np.ndarray, needs_bend: tuple[bool, bool],
                  needs_drive: bool) -> list[int]:
