@@ -6,18 +6,22 @@ For each task (by default the paper's two with a differential part, paper-4 and 
 the proven lower bound, the least time of a hybrid plan that keeps the heater switch bound and
 the robot file's set-points (:func:`twosr_mpc.analysis.hybrid_ceiling.hybrid_schedule_ceiling`,
 no margin anywhere), their ratio and the schedule's times. With ``--runs`` (the rows of a
-``twosr-mpc bench`` sweep) the MPC's time on the nominal robot is shown beside it.
+``twosr-mpc bench`` sweep) the MPC's time on the nominal robot is shown beside it. A task with
+no hybrid plan (no differential part, or a single bend that would end in self-collision both
+ways) gets a row that says why; an unknown task name is a one-line error (exit code 2).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 
 from twosr_mpc import load_robot
 from twosr_mpc.analysis.bench import read_rows
 from twosr_mpc.analysis.bounds import task_time_lower_bound
 from twosr_mpc.analysis.hybrid_ceiling import hybrid_schedule_ceiling
 from twosr_mpc.config.suites import find_case
+from twosr_mpc.errors import InputError
 
 
 def main() -> None:
@@ -32,13 +36,21 @@ def main() -> None:
             if (r["planner"] == "mpc" and r["success"] and not r.get("slip")
                     and r.get("model") == "exact" and r.get("variation") is None):
                 mpc[r["task"]] = float(r["task_time_s"])
+    try:
+        tasks = [find_case(name, robot) for name in args.tasks]
+    except InputError as exc:
+        print(f"hybrid_ceiling: {exc}", file=sys.stderr)
+        sys.exit(2)
     print("| task | bound (s) | hybrid ceiling (s) | ceiling / bound | MPC (s) | MPC / ceiling | "
           "first | b heated (s) | joint bend (s) | a cut (s) | b cut (s) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
-    for name in args.tasks:
-        task = find_case(name, robot)
+    for name, task in zip(args.tasks, tasks, strict=True):
         bound = task_time_lower_bound(task, robot).total_s
-        c = hybrid_schedule_ceiling(task, robot)
+        try:
+            c = hybrid_schedule_ceiling(task, robot)
+        except InputError as exc:
+            print(f"| {name} | {bound:.1f} | {exc} |", flush=True)
+            continue
         t = mpc.get(name)
         shown = ("| | |" if t is None else f"| {t:.1f} | {t / c.done_s:.3f} |")
         print(f"| {name} | {bound:.1f} | {c.done_s:.1f} | {c.done_s / bound:.3f} {shown} "

@@ -22,6 +22,8 @@ time of a plan that keeps the heater switch bound and the robot file's set-point
 the curvature changes are more than twice the tolerance apart, else the one-cycle plan's), with
 no margin anywhere: measured with the plant's own segment model, not proven for every
 controller. ``--no-setpoints`` leaves it out (it simulates the segment model for every task).
+``--rebound`` takes each task's bound from the present code instead of its row
+(:func:`twosr_mpc.analysis.bench.rebound`), for rows measured before the bound was sharpened.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import statistics
 import numpy as np
 
 from twosr_mpc import load_robot
+from twosr_mpc.analysis.bench import rebound
 from twosr_mpc.analysis.comparison import BASELINES, FASTER_GREEDY, baseline_row
 from twosr_mpc.analysis.hybrid_ceiling import setpoint_ceiling_s
 from twosr_mpc.config.suites import SUITE_GROUPS, find_case
@@ -49,6 +52,8 @@ def main() -> None:
     parser.add_argument("--baseline", choices=BASELINES, default=FASTER_GREEDY)
     parser.add_argument("--no-setpoints", action="store_true",
                         help="leave out the set-point ceiling")
+    parser.add_argument("--rebound", action="store_true",
+                        help="compute each task's bound again with the present code")
     args = parser.parse_args()
     setpoints = not args.no_setpoints
     robot = load_robot()
@@ -56,6 +61,8 @@ def main() -> None:
                                                      max_iter=1000))
     with open(args.runs, encoding="utf-8") as fh:
         rows = [json.loads(line) for line in fh if line.strip()]
+    if args.rebound:
+        rows = [rebound(r) for r in rows]
     by: dict[str, dict[str, dict]] = {}
     for r in rows:
         if r["success"]:

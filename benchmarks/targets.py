@@ -10,7 +10,8 @@ slower and never switched more, and both success rates
 (:func:`twosr_mpc.analysis.comparison.comparison_table`). Then the MPC's own figures per group:
 median ratio to the lower bound, worst compute p95 per step and worst wall time of a task.
 Compute figures are only meaningful from a sweep run with ``-j 1`` (parallel runs share the
-cores).
+cores). ``--rebound`` judges each row against the present bound
+(:func:`twosr_mpc.analysis.bench.rebound`), for rows measured before it was sharpened.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from __future__ import annotations
 import argparse
 import statistics
 
-from twosr_mpc.analysis.bench import read_rows
+from twosr_mpc.analysis.bench import read_rows, rebound
 from twosr_mpc.analysis.comparison import comparison_table
 from twosr_mpc.config.suites import SUITE_GROUPS
 
@@ -26,8 +27,12 @@ from twosr_mpc.config.suites import SUITE_GROUPS
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", help="runs.jsonl of a bench sweep")
+    parser.add_argument("--rebound", action="store_true",
+                        help="compute each row's bound again with the present code")
     args = parser.parse_args()
     rows = list(read_rows(args.runs).values())
+    if args.rebound:
+        rows = [rebound(r) for r in rows]
     print(comparison_table(rows))
     print("| tasks | MPC runs | median MPC / bound | worst p95 (ms) | worst wall (s) |")
     print("|---|---|---|---|---|")

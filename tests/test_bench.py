@@ -14,6 +14,7 @@ import pytest
 import twosr_mpc.analysis.bench as bench
 from twosr_mpc.analysis.bench import COLUMNS, BenchRun, TqdmProgress, run_bench, summarise
 from twosr_mpc.config.suites import load_suite
+from twosr_mpc.errors import InputError
 from twosr_mpc.loop.result import SUMMARY_KEYS, RunResult
 
 #: The columns that time the run (they differ from one run of the same task to the next).
@@ -367,3 +368,26 @@ def test_dask_scheduler_unreachable_exits_2(cli, tmp_path, suite_file, monkeypat
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "--dask: cannot reach a scheduler at 'tcp://127.0.0.1:1'" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_rebound_takes_the_present_bound_and_keeps_the_rest():
+    """A row measured before the bound was sharpened (uniform-028's old hybrid bound, 238 s) is
+    judged against the present one: its bound and ratio change, nothing else; a row of a task
+    that is not shipped cannot be bounded again."""
+    from twosr_mpc.analysis.bench import rebound
+    from twosr_mpc.analysis.bounds import task_time_lower_bound
+    from twosr_mpc.config.params import load_robot
+    from twosr_mpc.config.suites import find_case
+
+    robot = load_robot()
+    old = {"task": "uniform-028", "model": "exact", "variation": None, "planner": "mpc",
+           "task_time_s": 285.0, "lower_bound_s": 238.0, "ratio_to_bound": 285.0 / 238.0}
+    new = rebound(old)
+    bound = task_time_lower_bound(find_case("uniform-028", robot), robot).total_s
+    assert new["lower_bound_s"] == bound > old["lower_bound_s"]
+    assert new["ratio_to_bound"] == pytest.approx(285.0 / bound, rel=1e-12)
+    assert {k: v for k, v in new.items() if k not in ("lower_bound_s", "ratio_to_bound")} == {
+        k: v for k, v in old.items() if k not in ("lower_bound_s", "ratio_to_bound")}
+    assert rebound({**old, "task_time_s": None})["ratio_to_bound"] is None
+    with pytest.raises(InputError, match="no-such-task"):
+        rebound({**old, "task": "no-such-task"})

@@ -11,8 +11,10 @@ import pytest
 from twosr_mpc import InputError
 from twosr_mpc.analysis import bounds
 from twosr_mpc.config.params import CONTROL_PERIOD_S
-from twosr_mpc.config.suites import default_suites
+from twosr_mpc.config.suites import default_suites, find_case
 from twosr_mpc.config.tasks import Task
+from twosr_mpc.model.case3 import case3_invariant
+from twosr_mpc.model.collision import self_collision
 from twosr_mpc.model.kinematics import jacobian_batch
 from twosr_mpc.model.thermal_nodes import NodalFibreThermal
 from twosr_mpc.model.wheels import configuration_matrix
@@ -293,6 +295,61 @@ def test_remelt_bound_and_the_coil_ceiling_hold_over_histories(robot, segments):
             gaps_all.append(took)  # from the solid sample it started at
     assert min(gaps_all) >= remelt - bounds.THERMAL_SLACK_S
     assert th.melting_point_c < ceiling < th.soft_setpoint_c + 5.0
+
+
+#: The hybrid window is checked again on a grid this many times finer than the bound's (its
+#: grid assumption: no free pocket narrower than the spacing).
+FINE_GRID_FACTOR = 10
+#: Tasks of the uniform suite whose single bend ends in self-collision whichever segment bends.
+COLLIDING_HYBRIDS = ["uniform-028", "uniform-046", "uniform-048"]
+
+
+@pytest.mark.parametrize("model", ["exact", "paper"])
+def test_the_hybrid_window_is_where_the_case3_coordinate_is_within_twice_the_tolerance(
+        robot, model):
+    """At the window's ends, with the other segment at its start curvature, phi(kappa1) -
+    phi(kappa2) is the target's plus or minus twice the curvature tolerance."""
+    task = PAPER.get("paper-5")
+    inv = case3_invariant(robot, model)
+    tol = task.tol(robot).curvature_per_m
+    s, t = task.start_q, task.target_q
+    d_target = float(inv.phi(t[3]) - inv.phi(t[4]))
+    for first in (0, 1):
+        lo, hi = bounds.hybrid_window(task, robot, first, model)
+        assert lo < hi
+        gaps = []
+        for end in (lo, hi):
+            k = np.array(s[3:], dtype=float)
+            k[first] = end
+            gaps.append(float(inv.phi(k[0]) - inv.phi(k[1])) - d_target)
+        assert sorted(gaps) == pytest.approx([-2.0 * tol, 2.0 * tol], abs=1e-6)
+        assert bounds.hybrid_order_free(task, robot, first, model)
+    with pytest.raises(InputError, match="first must be segment 0 or 1"):
+        bounds.hybrid_window(task, robot, 2)
+
+
+@pytest.mark.parametrize("name", COLLIDING_HYBRIDS)
+def test_a_hybrid_that_ends_in_self_collision_both_ways_leaves_the_sequential_bound(
+        robot, name):
+    """Either segment bending the difference alone ends, anywhere in the window, in a shape
+    whose LUs overlap (also on a grid ten times finer): the bound is that of one segment
+    solidifying between the bends, melt + solidify + dt + solidify."""
+    task = find_case(name, robot)
+    for first in (0, 1):
+        assert not bounds.hybrid_order_free(task, robot, first)
+        lo, hi = bounds.hybrid_window(task, robot, first)
+        n = FINE_GRID_FACTOR * math.ceil((hi - lo) / bounds.HYBRID_GRID_STEP_PER_M) + 1
+        q = np.array(task.start_q, dtype=float)
+        for kappa in np.linspace(lo, hi, n):
+            q[3 + first] = kappa
+            assert self_collision(q, robot) is not None
+    tl = bounds.thermal_limits(robot)
+    lb = bounds.task_time_lower_bound(task, robot)
+    sequential = tl.melt_s + tl.solidify_s + CONTROL_PERIOD_S + tl.solidify_s
+    assert lb.differential_s == pytest.approx(sequential - bounds.THERMAL_SLACK_S, rel=REL_TOL)
+    assert lb.total_s == lb.differential_s
+    assert lb.differential_s > lb.thermal_s + bounds.remelt_time_lower_bound(robot)
+    assert "curling the body into itself" in lb.explanation
 
 
 def test_differential_bound(robot):

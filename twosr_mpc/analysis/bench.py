@@ -147,6 +147,30 @@ def run_one(run: BenchRun, robot_path: str | None = None) -> dict:
     return {col: row[col] for col in COLUMNS}
 
 
+def rebound(row: dict, robot_path: str | None = None) -> dict:
+    """``row`` with ``lower_bound_s`` and ``ratio_to_bound`` computed again by the present
+    bound (:func:`~twosr_mpc.analysis.bounds.task_time_lower_bound`), for the row's shipped
+    task, model and true robot: the bound is a property of those, not of the run, so a row
+    measured before the bound was sharpened can be judged against the sharper one. The other
+    columns are unchanged.
+
+    Raises
+    ------
+    InputError
+        When the row's task is not a shipped one.
+    """
+    from twosr_mpc.analysis.bounds import task_time_lower_bound
+    from twosr_mpc.config.suites import find_case
+    from twosr_mpc.config.variation import sample_robot
+
+    robot = _robot(robot_path)
+    true = robot if row.get("variation") is None else sample_robot(robot, int(row["variation"]))
+    lb = float(task_time_lower_bound(find_case(row["task"], robot), true, row["model"]).total_s)
+    time_s = row.get("task_time_s")
+    return {**row, "lower_bound_s": lb,
+            "ratio_to_bound": time_s / lb if time_s is not None and lb > 0 else None}
+
+
 def _write_text(path: Path, text: str) -> None:
     def write(f: IO[Any]) -> None:
         f.write(text)

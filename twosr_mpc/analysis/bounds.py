@@ -114,7 +114,23 @@ steps. Let ``k*`` be the last one, with segment a molten and b fully solid.
   ``T >= melt_s + solidify_s + dt + solidify_s``.
 
 So ``T >= T_differential = melt_s + min((n_D - 1) dt + R, solidify_s + dt) + solidify_s -
-THERMAL_SLACK_S``: roughly melt + bend + remelt + solidify. A planner reaches about that by
+THERMAL_SLACK_S``: roughly melt + bend + remelt + solidify.
+
+*When the first case cannot happen.* In the first case, unless b was also molten before ``k*``
+(then b melted, solidified by ``k*``, melted again and solidified: ``T >= melt_s + solidify_s +
+R + solidify_s``, no less than the second case), b has kept its start curvature up to ``k*``,
+and D is constant after ``k*`` (no single step follows). So the shape just after step ``k*`` is
+``kappa_b = kappa_b(start)`` with ``kappa_a`` in the *window* ``W_a``, where
+``|D - D_target| <= 2 tol_kappa`` (:func:`hybrid_window`). Every sample of a task that is
+reached is free of self-collision: the plant ends the task with ``"lu_collision"`` at the first
+step from a free shape into a colliding one, and the start is free. So when every shape of
+``W_a`` (with b at its start curvature) collides, a cannot be the segment molten at ``k*``; when
+that holds for both segments, only the second case remains and ``T >= melt_s + solidify_s + dt
++ solidify_s - THERMAL_SLACK_S`` (:func:`hybrid_order_free`; uniform-028, -046 and -048 of the
+uniform suite: the LUs overlap over the whole window, both ways). The window is checked on a
+grid of :data:`HYBRID_GRID_STEP_PER_M` spacing, with the lever grid's kind of assumption: no
+free pocket of the shape space narrower than the spacing (the body's points move by about
+``l^2 / 2`` times a change of curvature, 0.04 mm for 0.05 1/m). A planner reaches about that by
 melting a, bending the difference with a alone while b heats below its solidus, then melting b
 and bending both together in Case 3 (melt + bend + solidify + bend + solidify, the sequential
 plan, is some 30 s longer). Assumption A2: at every sample at which a segment is fully solid,
@@ -166,6 +182,7 @@ from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
 from twosr_mpc.config.tasks import Task, wrap_angle
 from twosr_mpc.errors import InputError
 from twosr_mpc.model.case3 import case3_invariant
+from twosr_mpc.model.collision import self_collision
 from twosr_mpc.model.kinematics import LEVERS, check_model, get_kinematics
 from twosr_mpc.model.modes import RIGID
 from twosr_mpc.model.spiral import spiral_radius_m
@@ -194,6 +211,9 @@ __all__ = [
     "task_time_lower_bound",
     "differential_time_lower_bound",
     "differential_step_count",
+    "HYBRID_GRID_STEP_PER_M",
+    "hybrid_window",
+    "hybrid_order_free",
 ]
 
 #: Directions of the LP grid for the rigid body's speed (the maximum is inflated by
@@ -206,6 +226,9 @@ KAPPA_GRID_MARGIN = 1.05
 #: Subtracted from each thermal bound: the driver's current rise at the start (~0.03 s of full
 #: power) and rounding of the crossing to the control step.
 THERMAL_SLACK_S = 0.1
+#: Largest spacing of the curvature grid on which a hybrid plan's window is checked for
+#: self-collision (1/m; :func:`hybrid_order_free`).
+HYBRID_GRID_STEP_PER_M = 0.05
 #: Assumption A2's margin: at a solid sample no coil or rod is hotter than this above the hottest
 #: either gets with the soft set-point held (K).
 COIL_CEILING_MARGIN_K = 1.0
@@ -762,10 +785,14 @@ def task_time_lower_bound(task: Task, robot: Robot, model: str = "exact",
                  f"{sg.bend_s:.2f} s (<= {sg.max_curvature_rate_per_m_s:.1f} 1/(m s)), solid "
                  f"again by {sg.total_s:.2f} s" for sg in segs if sg.needs_reshape]
         if differential > 0.0:
-            parts.append(f"kappa1 - kappa2 must change: one segment bends alone, the other "
-                         f"then melts (>= {remelt_time_lower_bound(robot, segments):.2f} s) or "
-                         f"the first "
-                         f"solidifies between: >= {differential:.2f} s")
+            if any(hybrid_order_free(task, robot, first, model) for first in (0, 1)):
+                parts.append(f"kappa1 - kappa2 must change: one segment bends alone, the other "
+                             f"then melts (>= {remelt_time_lower_bound(robot, segments):.2f} s)"
+                             f" or the first solidifies between: >= {differential:.2f} s")
+            else:
+                parts.append(f"kappa1 - kappa2 must change, and neither segment can bend it "
+                             f"alone without curling the body into itself: one segment "
+                             f"solidifies between: >= {differential:.2f} s")
         text = "; ".join(parts) + f"; motion: {limits}; bound = {total:.2f} s ({binding})"
     else:
         motion = rigid
@@ -795,11 +822,65 @@ def differential_step_count(task: Task, robot: Robot, model: str = "exact") -> i
     return max(1, math.ceil(gap / (rate * CONTROL_PERIOD_S) - 1e-9))
 
 
+def hybrid_window(task: Task, robot: Robot, first: int,
+                  model: str = "exact") -> tuple[float, float]:
+    """The curvatures segment ``first`` may have when the last single step of a task ends
+    (module docstring, two segments), the other segment at its start curvature: those with
+    ``|D - D_target| <= 2 tol_kappa``, ``D = phi(kappa1) - phi(kappa2)``.
+
+    Parameters
+    ----------
+    task : Task
+    robot : Robot
+    first : {0, 1}
+        The segment that bends alone (``a``).
+    model : {"exact", "paper"}
+
+    Returns
+    -------
+    tuple of float
+        The window's ends (1/m), the lower first.
+    """
+    if first not in (0, 1):
+        raise InputError(f"first must be segment 0 or 1, not {first!r}")
+    inv = case3_invariant(robot, check_model(model))
+    tol = task.tol(robot).curvature_per_m
+    s, t = task.start_q, task.target_q
+    d_target = float(inv.phi(t[3]) - inv.phi(t[4]))
+    other = float(inv.phi(s[4 - first]))
+    centre = other + d_target if first == 0 else other - d_target
+    ends = sorted(float(inv.inverse(centre + k * 2.0 * tol)) for k in (-1.0, 1.0))
+    return ends[0], ends[1]
+
+
+def hybrid_order_free(task: Task, robot: Robot, first: int, model: str = "exact") -> bool:
+    """Whether some shape of :func:`hybrid_window` (segment ``first`` in the window, the other
+    at its start curvature) is free of self-collision, on a grid no coarser than
+    :data:`HYBRID_GRID_STEP_PER_M`: ``False`` means that ``first`` cannot be the segment that
+    is molten at the last single step of any run that reaches the task (module docstring)."""
+    lo, hi = hybrid_window(task, robot, first, model)
+    return _window_free(robot, first, tuple(float(v) for v in task.start_q), lo, hi)
+
+
+@functools.lru_cache(maxsize=1024)
+def _window_free(robot: Robot, first: int, start: tuple[float, ...], lo: float,
+                 hi: float) -> bool:
+    n = max(2, math.ceil((hi - lo) / HYBRID_GRID_STEP_PER_M) + 1)
+    q = np.array(start)
+    for kappa in np.linspace(lo, hi, n):
+        q[3 + first] = kappa
+        if self_collision(q, robot) is None:
+            return True
+    return False
+
+
 def differential_time_lower_bound(task: Task, robot: Robot, model: str = "exact",
                                   segments: str = "nodal") -> float:
     """``T_differential`` (s): the bound of a task whose two curvatures must both change, by
     amounts whose difference (in what a Case-3 bend keeps) changes by more than twice the
-    curvature tolerance (module docstring); 0 for any other task.
+    curvature tolerance (module docstring); 0 for any other task. Where neither segment's
+    window is free of self-collision (:func:`hybrid_order_free`), the bound of one segment
+    solidifying between the bends.
 
     Parameters
     ----------
@@ -813,5 +894,9 @@ def differential_time_lower_bound(task: Task, robot: Robot, model: str = "exact"
         return 0.0
     dt = CONTROL_PERIOD_S
     th = thermal_limits(robot, segments)
-    middle = min((n_d - 1) * dt + remelt_time_lower_bound(robot, segments), th.solidify_s + dt)
+    sequential = th.solidify_s + dt
+    if any(hybrid_order_free(task, robot, first, model) for first in (0, 1)):
+        middle = min((n_d - 1) * dt + remelt_time_lower_bound(robot, segments), sequential)
+    else:
+        middle = sequential
     return max(0.0, th.melt_s + middle + th.solidify_s - THERMAL_SLACK_S)

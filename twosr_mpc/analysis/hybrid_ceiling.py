@@ -36,6 +36,22 @@ cannot change the difference, and the sequential one needs two whole cycles of o
 It is a ceiling measured over the schedule's three times, not a proof for every controller: a
 controller free to choose other set-points, or to switch more often, could come closer to the
 bound.
+
+A hybrid plan needs the shape at the end of its single bend (segment ``a`` in the bound's
+window, :func:`~twosr_mpc.analysis.bounds.hybrid_window`, ``b`` at its start curvature) free of
+self-collision; where it is not, for both choices of ``a``
+(:func:`~twosr_mpc.analysis.bounds.hybrid_order_free`), no hybrid plan reaches the task and
+:func:`sequential_ceiling` measures the next kind, one segment's whole cycle after the other's:
+
+* segment ``a`` at the soft set-point from t = 0, bending its own change alone from its first
+  molten sample, its request to rigid at the earliest sample that keeps it molten through
+  the bend;
+* segment ``b`` at the warm set-point, at the soft one from the latest sample ``t_b`` at which
+  it is still molten by ``a``'s first solid sample after the cut (no later: the bend would
+  wait; no earlier: it would wait molten, hotter, and cool longer). ``b`` must be solid through
+  ``a``'s bend. It bends its own change from ``max(its melt, a solid)``, and its request goes
+  to rigid as early as keeps it molten through that bend;
+* done at ``b``'s first solid sample after its cut (``a`` is solid from before ``b``'s bend).
 """
 
 from __future__ import annotations
@@ -50,6 +66,7 @@ from twosr_mpc.analysis.bounds import (
     bend_distance,
     curvature_rate_limit,
     differential_step_count,
+    hybrid_order_free,
     task_time_lower_bound,
 )
 from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
@@ -57,8 +74,9 @@ from twosr_mpc.config.tasks import Task
 from twosr_mpc.errors import InputError
 from twosr_mpc.model.thermal_nodes import NodalFibreThermal
 
-__all__ = ["HORIZON_S", "HybridSchedule", "CycleSchedule", "differential_steps",
-           "hybrid_schedule_ceiling", "cycle_ceiling", "setpoint_ceiling_s", "replay"]
+__all__ = ["HORIZON_S", "HybridSchedule", "CycleSchedule", "SequentialSchedule",
+           "differential_steps", "hybrid_schedule_ceiling", "cycle_ceiling",
+           "sequential_ceiling", "setpoint_ceiling_s", "replay"]
 
 #: How long any one segment is simulated at most (s): far beyond a heating cycle.
 HORIZON_S = 600.0
@@ -232,12 +250,17 @@ def hybrid_schedule_ceiling(task: Task, robot: Robot) -> HybridSchedule:
     Raises
     ------
     InputError
-        For a task without a differential part (:func:`differential_steps`).
+        For a task without a differential part (:func:`differential_steps`), or one whose
+        single bend would end in self-collision both ways (module docstring).
     """
     n_single = differential_steps(task, robot)
     tol = task.tol(robot).curvature_per_m
     best = None
-    for first in (0, 1):
+    orders = [first for first in (0, 1) if hybrid_order_free(task, robot, first)]
+    if not orders:
+        raise InputError(f"task {task.name!r}: either segment's single bend would end in a "
+                         f"shape that curls the body into itself: no hybrid plan")
+    for first in orders:
         b = 1 - first
         travel = bend_distance(task.start_q[3 + b], task.target_q[3 + b], robot, tol)
         rate = curvature_rate_limit(robot, b)
@@ -324,17 +347,121 @@ def _cycle_schedule(robot: Robot, n: int) -> CycleSchedule:
                          cut_s=cut * dt, solid_s=solid * dt)
 
 
+@dataclass(frozen=True)
+class SequentialSchedule:
+    """The plan of :func:`sequential_ceiling`: segment ``first`` reshaped in a whole cycle,
+    then the other. Times in seconds from the start, sample times.
+
+    Attributes
+    ----------
+    done_s : float
+        ``b``'s first solid sample after its cut, less the bound's
+        :data:`~twosr_mpc.analysis.bounds.THERMAL_SLACK_S`: the ceiling.
+    first : int
+        Segment ``a``, reshaped first (0 or 1).
+    a_steps, b_steps : int
+        Steps of each segment's bend.
+    melt_a_s, cut_a_s, a_solid_s : float
+        ``a``'s first molten sample (its bend starts), its cut and its first solid sample
+        after it.
+    b_soft_s, b_bend_s, cut_b_s : float
+        ``t_b``, the first sample of ``b``'s bend, and ``b``'s cut.
+    """
+
+    done_s: float
+    first: int
+    a_steps: int
+    b_steps: int
+    melt_a_s: float
+    cut_a_s: float
+    a_solid_s: float
+    b_soft_s: float
+    b_bend_s: float
+    cut_b_s: float
+
+
+def sequential_ceiling(task: Task, robot: Robot) -> SequentialSchedule:
+    """The least done time of a plan that reshapes both of ``task``'s segments one whole
+    cycle after the other, keeping the heater switch bound and the robot file's set-points
+    with no margin anywhere (module docstring), over both orders.
+
+    Raises
+    ------
+    InputError
+        For a task that does not reshape both segments.
+    """
+    tol = task.tol(robot).curvature_per_m
+    s, g = task.start_q, task.target_q
+    if not all(abs(g[3 + j] - s[3 + j]) > tol for j in (0, 1)):
+        raise InputError(f"task {task.name!r} does not reshape both segments: no sequential "
+                         f"plan")
+    steps = [max(1, math.ceil(bend_distance(s[3 + j], g[3 + j], robot, tol)
+                              / (curvature_rate_limit(robot, j) * CONTROL_PERIOD_S) - 1e-9))
+             for j in (0, 1)]
+    plans = [_sequential_schedule(robot, a, steps[a], steps[1 - a]) for a in (0, 1)]
+    return min(plans, key=lambda p: p.done_s)
+
+
+@functools.lru_cache(maxsize=256)
+def _sequential_schedule(robot: Robot, first: int, n_a: int, n_b: int) -> SequentialSchedule:
+    """The sequential plan with bends of ``n_a`` and ``n_b`` steps (:func:`sequential_ceiling`)."""
+    seg = _Segment(robot)
+    dt = seg.dt
+    fresh = NodalFibreThermal(robot)
+    melt_a = seg.run(fresh, "soft", lambda k, m: m.stiffness[0] == "soft")[0]
+    last_a = melt_a + n_a - 1
+    a_states = seg.run(fresh, "soft", lambda k, m: k >= last_a, keep=True)[2]
+    c_a = _earliest(melt_a - 1, last_a,
+                    lambda c: seg.molten_between(a_states[c], melt_a - c, last_a - c))
+    a_solid = c_a + seg.solid_after_cut(a_states[c_a])
+    warm = seg.run(fresh, "warm", lambda k, m: k >= a_solid, keep=True)[2]
+    if any(m.stiffness[0] != "rigid" for m in warm[melt_a:last_a + 1]):
+        raise InputError("the warm set-point does not keep the segment solid")
+
+    def melt_after(t_b: int) -> int:
+        return t_b + seg.run(warm[t_b], "soft", lambda k, m: m.stiffness[0] == "soft")[0]
+
+    # the latest t_b with b molten by a_solid (melt_after grows with t_b)
+    if melt_after(a_solid) <= a_solid:
+        t_b = a_solid
+    elif melt_after(last_a + 1) > a_solid:
+        t_b = last_a + 1  # b cannot be molten by then without melting during a's bend
+    else:
+        lo, hi = last_a + 1, a_solid  # melt_after(lo) <= a_solid < melt_after(hi)
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if melt_after(mid) <= a_solid:
+                lo = mid
+            else:
+                hi = mid
+        t_b = lo
+    bend_b = max(melt_after(t_b), a_solid)
+    last_b = bend_b + n_b - 1
+    b_states = seg.run(warm[t_b], "soft", lambda k, m: t_b + k >= last_b, keep=True)[2]
+    c_b = _earliest(bend_b - 1, last_b,
+                    lambda c: seg.molten_between(b_states[c - t_b], bend_b - c, last_b - c))
+    b_solid = c_b + seg.solid_after_cut(b_states[c_b - t_b])
+    return SequentialSchedule(
+        done_s=b_solid * dt - THERMAL_SLACK_S, first=first, a_steps=n_a, b_steps=n_b,
+        melt_a_s=melt_a * dt, cut_a_s=c_a * dt, a_solid_s=a_solid * dt, b_soft_s=t_b * dt,
+        b_bend_s=bend_b * dt, cut_b_s=c_b * dt)
+
+
 def setpoint_ceiling_s(task: Task, robot: Robot) -> float | None:
     """The least time of a plan that keeps the heater switch bound and the robot file's
     set-points for a task that reshapes a segment: :func:`hybrid_schedule_ceiling` for a task
-    whose curvature changes are more than twice the tolerance apart, else
-    :func:`cycle_ceiling`; never below the proven bound (the motion, overlapping the heating,
-    can bind only there). ``None`` for a task that reshapes no segment."""
+    whose curvature changes are more than twice the tolerance apart (:func:`sequential_ceiling`
+    where no hybrid plan is free of self-collision), else :func:`cycle_ceiling`; never below
+    the proven bound (the motion, overlapping the heating, can bind only there). ``None`` for
+    a task that reshapes no segment."""
     tol = task.tol(robot).curvature_per_m
     if all(abs(task.target_q[3 + j] - task.start_q[3 + j]) <= tol for j in (0, 1)):
         return None
     if differential_step_count(task, robot) is not None:
-        done = hybrid_schedule_ceiling(task, robot).done_s
+        if any(hybrid_order_free(task, robot, first) for first in (0, 1)):
+            done = hybrid_schedule_ceiling(task, robot).done_s
+        else:
+            done = sequential_ceiling(task, robot).done_s
     else:
         done = cycle_ceiling(task, robot).done_s
     return max(done, task_time_lower_bound(task, robot).total_s)
