@@ -18,7 +18,7 @@ from twosr_mpc.errors import InputError
 from twosr_mpc.loop.result import SUMMARY_KEYS, RunResult
 
 #: The columns that time the run (they differ from one run of the same task to the next).
-TIMED = ("wall_s", "compute_p50_s", "compute_p95_s", "compute_max_s")
+TIMED = ("wall_s", "compute_p50_s", "compute_p95_s", "compute_max_s", "compute_p999_s")
 
 TINY_SUITE = """\
 name = "tiny"

@@ -49,3 +49,18 @@ def test_refuses_a_sparse_output_and_wrong_arguments():
         bound(np.ones(3))
     with pytest.raises(InputError, match="an argument of 4 numbers where 3 are expected"):
         bound(np.ones(4), np.ones((2, 3)))
+
+
+def test_a_copy_is_bound_to_its_own_buffers():
+    """A copied BoundFunction (as in a deep copy of a filter) evaluates on what it is given,
+    not on the original's buffers, and leaves the original's results alone."""
+    import copy
+
+    f = _function()
+    bound = BoundFunction(f)
+    x, a = np.array([0.1, 0.2, 0.3]), np.arange(6.0).reshape(2, 3)
+    for twin in (copy.copy(bound), copy.deepcopy(bound)):
+        bound(np.zeros(3), np.zeros((2, 3)))
+        got = twin(x, a)
+        assert np.array_equal(got[0], np.asarray(f(x, a)[0]).ravel())
+        assert np.array_equal(bound(x, a)[0], got[0])

@@ -136,6 +136,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-wall", type=float, default=None, metavar="S",
                    help="wall-clock limit of the run in seconds (default none): ends it with the "
                         "status wall_time")
+    p.add_argument("--realtime", action="store_true",
+                   help="charge the controller's compute in simulated time: a command reaches "
+                        "the plant at the first control tick after its computation ends, the "
+                        "last one holding until then (the misses are counted)")
     p.add_argument("--json", metavar="FILE", help="write the full result as JSON")
     p.add_argument("--plot", metavar="FILE", help="write a PNG of the motion")
     p.add_argument("--animate", metavar="FILE",
@@ -196,6 +200,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--sensors", default=SENSOR_PROFILES[0], choices=SENSOR_PROFILES,
                    help="what measures the configuration: ideal (default) or paper, the "
                         "camera (its noise seeded with each run's seed)")
+    b.add_argument("--realtime", action="store_true",
+                   help="charge each controller step's compute in simulated time (as solve "
+                        "--realtime)")
     b.add_argument("--variations", type=int, default=0, metavar="N",
                    help="also run every task on N true robots sampled from the robot file's "
                         "[variation] table (seeds 0 .. N-1; default 0: the robot file's own)")
@@ -284,7 +291,9 @@ def _summary(res: RunResult) -> str:
         f"  compute: {float(np.sum(res.compute_s)):.3f} s over {res.compute_s.size} steps"
         + (f" (p95 {np.percentile(res.compute_s, 95) * 1e3:.2f} ms, max "
            f"{np.max(res.compute_s) * 1e3:.0f} ms per step)" if res.compute_s.size else ""),
-    ] + (["  planner status: " + ", ".join(f"{k} {v}" for k, v in sorted(
+    ] + ([f"  realtime: {res.deadline_misses} deadline misses, at most "
+          f"{res.deadline_miss_run_max} in a row"] if res.realtime else [])
+      + (["  planner status: " + ", ".join(f"{k} {v}" for k, v in sorted(
         res.planner_status.items()))] if res.planner_status else []))
 
 
@@ -314,7 +323,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if args.max_wall is not None:
         require_number(args.max_wall, "--max-wall")
     res = solve(task, robot, args.planner, args.model, args.max_time, args.plant, options,
-                args.max_wall, true_robot=true_robot)
+                args.max_wall, true_robot=true_robot, realtime=args.realtime)
     res.wall_s = time.perf_counter() - t0
     print(_summary(res))
     if args.json:
@@ -477,7 +486,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     n_runs = len(tasks) * args.seeds * len(planners) * len(robots)
     if n_runs > MAX_BENCH_RUNS:
         raise InputError(f"the sweep would have {n_runs} runs, more than {MAX_BENCH_RUNS}")
-    runs = [BenchRun(task, planner, seed, args.model, args.slip, variation, oracle, args.sensors)
+    runs = [BenchRun(task, planner, seed, args.model, args.slip, variation, oracle, args.sensors,
+                     args.realtime)
             for task in tasks for seed in range(args.seeds) for planner in planners
             for variation, oracle in robots]
     if client is not None:

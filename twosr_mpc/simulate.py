@@ -37,6 +37,7 @@ def solve(
     plant_options: PlantOptions | None = None,
     max_wall_s: float | None = None,
     true_robot: Robot | None = None,
+    realtime: bool = False,
 ) -> RunResult:
     """Solve a pose-shape task with a named planner through a named plant.
 
@@ -61,6 +62,9 @@ def solve(
     true_robot : Robot, optional
         The plant's robot, the truth (default: ``robot``). The result's ``true_robot`` records
         how it differs from the controller's.
+    realtime : bool
+        Charge the controller's compute in simulated time (:func:`twosr_mpc.loop.simulator.run`):
+        a command reaches the plant at the first control tick after its computation ends.
 
     Returns
     -------
@@ -70,4 +74,4 @@ def solve(
     truth = robot if true_robot is None else true_robot
     the_plant = make_plant(truth, model, plant, plant_options)
     controller = make_planner(planner, robot, model, dt_s=the_plant.dt_s)
-    return run(controller, task, the_plant, max_time_s, max_wall_s=max_wall_s)
+    return run(controller, task, the_plant, max_time_s, max_wall_s=max_wall_s, realtime=realtime)

@@ -67,7 +67,8 @@ COLUMNS = (
     "final_orientation_rad", "final_curvature_per_m", "estimate_final_position_m",
     "estimate_final_orientation_rad", "estimate_final_curvature_per_m",
     "estimate_within_3_sigma_min", "compute_p50_s",
-    "compute_p95_s", "compute_max_s", "wall_s", "planner_status",
+    "compute_p95_s", "compute_max_s", "wall_s", "planner_status", "compute_p999_s", "realtime",
+    "deadline_misses", "deadline_miss_run_max",
 )
 
 #: Serialises runs in threads of one process (the shared CasADi Functions are not thread-safe).
@@ -82,7 +83,8 @@ class BenchRun:
     robot file with this seed (``None``: the robot file's own). ``oracle``: the controller is
     given the plant's robot as its model (else the robot file's). ``sensors``: what measures the
     configuration (:data:`~twosr_mpc.plants.thermal.SENSOR_PROFILES`; the camera's noise is
-    seeded with ``seed``).
+    seeded with ``seed``). ``realtime``: the controller's compute is charged in simulated time
+    (:func:`~twosr_mpc.loop.simulator.run`).
     """
 
     task: Task
@@ -93,6 +95,7 @@ class BenchRun:
     variation: int | None = None
     oracle: bool = False
     sensors: str = "ideal"
+    realtime: bool = False
 
     @property
     def key(self) -> str:
@@ -105,6 +108,7 @@ class BenchRun:
         robot = "" if self.variation is None else f"|variation={int(self.variation)}"
         robot += "|oracle" if self.oracle else ""
         robot += "" if self.sensors == "ideal" else f"|sensors={self.sensors}"  # older keys kept
+        robot += "|realtime" if self.realtime else ""
         return (f"{t.name}|{self.planner}|{self.model}|seed={int(self.seed)}"
                 f"|slip={float(self.slip)!r}{robot}|{digest[:10]}")
 
@@ -135,7 +139,7 @@ def run_one(run: BenchRun, robot_path: str | None = None) -> dict:
         controller = make_planner(run.planner, true if run.oracle else robot, run.model,
                                   dt_s=plant.dt_s)
         t0 = time.perf_counter()
-        res = run_loop(controller, run.task, plant, DEFAULT_MAX_TIME_S)
+        res = run_loop(controller, run.task, plant, DEFAULT_MAX_TIME_S, realtime=run.realtime)
         res.wall_s = time.perf_counter() - t0
         lb = float(task_time_lower_bound(run.task, true, run.model).total_s)
     summary = res.summary()
@@ -183,7 +187,8 @@ def _error_row(run: BenchRun, exc: BaseException) -> dict:
     so a resumed sweep tries it again."""
     row: dict[str, Any] = dict.fromkeys(COLUMNS)
     row.update(key=run.key, task=run.task.name, planner=run.planner, seed=int(run.seed),
-               model=run.model, slip=float(run.slip), sensors=run.sensors, success=False,
+               model=run.model, slip=float(run.slip), sensors=run.sensors,
+               realtime=bool(run.realtime), success=False,
                status=f"error: {type(exc).__name__}: {exc}".splitlines()[0], planner_status={})
     return row
 
@@ -412,9 +417,10 @@ def summarise(rows: list[dict]) -> str:
     baseline (the per-task faster greedy, then each greedy alone) per group of tasks
     (:func:`twosr_mpc.analysis.comparison.comparison_table`)."""
     groups: dict[tuple, list[dict]] = {}
-    def model_of(r: dict) -> str:  # the model, and the camera when it measured
+    def model_of(r: dict) -> str:  # the model, the camera when it measured, realtime
         sensors = r.get("sensors") or "ideal"
-        return r["model"] if sensors == "ideal" else f"{r['model']}, {sensors} sensors"
+        label = r["model"] if sensors == "ideal" else f"{r['model']}, {sensors} sensors"
+        return label + (", realtime" if r.get("realtime") else "")
 
     for row in rows:
         groups.setdefault((row["planner"], model_of(row), row["slip"]), []).append(row)

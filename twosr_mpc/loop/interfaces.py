@@ -173,6 +173,10 @@ class Command:
         ``warm_setpoint_c`` below the solidus, instead of cooling it (a thermal plant's heater
         holds that set-point; the request is still "rigid", so it is no heater switch).
         Ignored for a segment requested soft, and by a plant without heaters.
+    fallback : Command or None
+        What the plant gets instead of this command on a control tick on which the next one is
+        not ready (a loop that charges compute in simulated time,
+        :func:`~twosr_mpc.loop.simulator.run` with ``realtime``); ``None``: this command holds.
     """
 
     sigma: tuple[int, int]
@@ -180,6 +184,7 @@ class Command:
     status: str | None = None
     info: dict = field(default_factory=dict)
     warm: tuple[bool, bool] = (False, False)
+    fallback: Command | None = None
 
 
 @runtime_checkable

@@ -40,7 +40,8 @@ SUMMARY_KEYS = (
     "final_position_m", "final_orientation_rad", "final_curvature_per_m",
     "estimate_final_position_m", "estimate_final_orientation_rad",
     "estimate_final_curvature_per_m", "estimate_within_3_sigma_min", "compute_p50_s",
-    "compute_p95_s", "compute_max_s", "wall_s", "planner_status",
+    "compute_p95_s", "compute_max_s", "wall_s", "planner_status", "compute_p999_s",
+    "realtime", "deadline_misses", "deadline_miss_run_max",
 )
 
 #: Top-level keys of the JSON, in the order :meth:`RunResult.to_dict` writes them.
@@ -66,18 +67,25 @@ _TELEMETRY_WIDTHS = {"temperature_c": 2, "measured_c": 2, "melt_fraction": 2,
 
 @dataclass(frozen=True)
 class ComputeStats:
-    """The compute time of a run's controller steps: total, count, per-step p50, p95 and max
-    (s; 0 when there was no step)."""
+    """The compute time of a run's controller steps: total, count, per-step p50, p95, p99.9 and
+    max (s; 0 when there was no step), and, for a run whose compute was charged in simulated
+    time (:func:`~twosr_mpc.loop.simulator.run` with ``realtime``), the control ticks on which
+    no fresh command was ready and the longest run of them in a row (0 otherwise)."""
 
     total_s: float
     steps: int
     per_step_p50_s: float
     per_step_p95_s: float
     max_s: float
+    per_step_p999_s: float = 0.0
+    realtime: bool = False
+    deadline_misses: int = 0
+    deadline_miss_run_max: int = 0
 
     @classmethod
-    def of(cls, compute_s: np.ndarray) -> ComputeStats:
-        """The summary of per-step compute times."""
+    def of(cls, compute_s: np.ndarray, realtime: bool = False, deadline_misses: int = 0,
+           deadline_miss_run_max: int = 0) -> ComputeStats:
+        """The summary of per-step compute times (and of the deadline misses counted)."""
         c = np.asarray(compute_s, dtype=float)
 
         def pct(p: float) -> float:
@@ -85,13 +93,17 @@ class ComputeStats:
 
         return cls(total_s=float(np.sum(c)) if c.size else 0.0, steps=int(c.size),
                    per_step_p50_s=pct(50), per_step_p95_s=pct(95),
-                   max_s=float(np.max(c)) if c.size else 0.0)
+                   max_s=float(np.max(c)) if c.size else 0.0, per_step_p999_s=pct(99.9),
+                   realtime=bool(realtime), deadline_misses=int(deadline_misses),
+                   deadline_miss_run_max=int(deadline_miss_run_max))
 
     def as_dict(self) -> dict[str, Any]:
         """The ``compute`` object of the JSON (without ``wall_s``, which the result adds)."""
         return {"total_s": self.total_s, "steps": self.steps,
                 "per_step_p50_s": self.per_step_p50_s, "per_step_p95_s": self.per_step_p95_s,
-                "max_s": self.max_s}
+                "max_s": self.max_s, "per_step_p999_s": self.per_step_p999_s,
+                "realtime": self.realtime, "deadline_misses": self.deadline_misses,
+                "deadline_miss_run_max": self.deadline_miss_run_max}
 
 
 def _shares_from(d: Mapping[str, Any] | None) -> tuple[float, float, float, float, float] | None:
@@ -123,6 +135,11 @@ class RunResult:
     ``estimate_within_3_sigma`` the share of the steps, per coordinate (x, y, heading, each
     curvature), at which the truth lay within three standard deviations of the estimate (None
     when the configuration is measured exactly).
+
+    ``realtime`` says that the run charged each controller step's compute in simulated time
+    (:func:`~twosr_mpc.loop.simulator.run`); ``deadline_misses`` then counts the control ticks
+    on which no fresh command was ready and ``deadline_miss_run_max`` the longest run of them
+    in a row.
     """
 
     task: Task
@@ -153,6 +170,9 @@ class RunResult:
     estimated_final_error: TaskError | None = None
     estimation: dict[str, dict[str, float]] | None = None
     estimate_within_3_sigma: tuple[float, float, float, float, float] | None = None
+    realtime: bool = False
+    deadline_misses: int = 0
+    deadline_miss_run_max: int = 0
 
     @property
     def sigma(self) -> np.ndarray:
@@ -189,7 +209,7 @@ class RunResult:
     def compute(self) -> ComputeStats:
         """The compute summary: :attr:`stored_compute`, else that of ``compute_s``."""
         return self.stored_compute if self.stored_compute is not None else ComputeStats.of(
-            self.compute_s)
+            self.compute_s, self.realtime, self.deadline_misses, self.deadline_miss_run_max)
 
     def to_dict(self) -> dict:
         """A JSON-ready dict (the ``solve --json`` output; :func:`fileio.write_json` turns the
@@ -287,7 +307,14 @@ class RunResult:
             stored_compute=ComputeStats(
                 total_s=float(comp["total_s"]), steps=int(comp["steps"]),
                 per_step_p50_s=float(comp["per_step_p50_s"]),
-                per_step_p95_s=float(comp["per_step_p95_s"]), max_s=float(comp["max_s"])),
+                per_step_p95_s=float(comp["per_step_p95_s"]), max_s=float(comp["max_s"]),
+                per_step_p999_s=float(comp.get("per_step_p999_s", comp["max_s"])),
+                realtime=bool(comp.get("realtime", False)),
+                deadline_misses=int(comp.get("deadline_misses", 0)),
+                deadline_miss_run_max=int(comp.get("deadline_miss_run_max", 0))),
+            realtime=bool(comp.get("realtime", False)),
+            deadline_misses=int(comp.get("deadline_misses", 0)),
+            deadline_miss_run_max=int(comp.get("deadline_miss_run_max", 0)),
         )
 
     def summary(self) -> dict[str, Any]:
@@ -298,7 +325,8 @@ class RunResult:
         ``estimate_final_*`` the estimate's errors against the truth at the end
         (``estimation["final"]``), ``estimate_within_3_sigma_min`` the smallest of
         :attr:`estimate_within_3_sigma` (None with the exact configuration); ``compute_*`` the
-        per-step p50, p95 and max of :attr:`compute`."""
+        per-step p50, p95, max and p99.9 of :attr:`compute`; ``realtime`` and the deadline
+        misses as the run counted them (:class:`ComputeStats`)."""
         e = self.final_error
         c = self.compute
         est = None if self.estimation is None else self.estimation["final"]
@@ -319,7 +347,9 @@ class RunResult:
                                             else min(self.estimate_within_3_sigma)),
             "compute_p50_s": c.per_step_p50_s, "compute_p95_s": c.per_step_p95_s,
             "compute_max_s": c.max_s, "wall_s": self.wall_s,
-            "planner_status": dict(self.planner_status),
+            "planner_status": dict(self.planner_status), "compute_p999_s": c.per_step_p999_s,
+            "realtime": c.realtime, "deadline_misses": c.deadline_misses,
+            "deadline_miss_run_max": c.deadline_miss_run_max,
         }
 
 
@@ -558,3 +588,10 @@ def validate(data: Any) -> None:
         _number(comp[key], f"compute {key}")
     if comp.get("wall_s") is not None:
         _number(comp["wall_s"], "compute wall_s")
+    if "per_step_p999_s" in comp:  # older results have none of these
+        _number(comp["per_step_p999_s"], "compute per_step_p999_s")
+    if "realtime" in comp and not isinstance(comp["realtime"], bool):
+        raise InputError(f"compute realtime must be true or false, got {comp['realtime']!r}")
+    for key in ("deadline_misses", "deadline_miss_run_max"):
+        if key in comp:
+            _count(comp[key], f"compute {key}")

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -121,7 +122,8 @@ def _shares(inside: list[np.ndarray | None]) -> tuple[float, float, float, float
 
 def run(controller: Controller, task: Task, plant: Plant,
         max_time_s: float = DEFAULT_MAX_TIME_S, watchdog: WatchdogOptions | None = None,
-        max_wall_s: float | None = None, estimator: Estimator | None = None) -> RunResult:
+        max_wall_s: float | None = None, estimator: Estimator | None = None,
+        realtime: bool = False, clock: Callable[[], float] = time.perf_counter) -> RunResult:
     """Run one task in closed loop until it succeeds, fails or time runs out.
 
     The controller acts on the estimator's output (``estimator``; by default
@@ -137,6 +139,18 @@ def run(controller: Controller, task: Task, plant: Plant,
     so), ``"wall_time"`` (the run took more than ``max_wall_s`` seconds of wall time, when
     given) or the controller's own (``"iteration_cap"``, ...). The trajectory up to the end is
     always kept. ``max_time_s`` must be > 0 and at most :data:`MAX_TIME_S`.
+
+    With ``realtime`` the controller's compute is charged in simulated time, as on the robot,
+    where the controller runs beside the plant and not between its steps. A controller step
+    started at control tick k (from the estimate of tick k) that took c seconds of wall time
+    (``clock``, the process's performance counter by default) reaches the plant at the first
+    tick after ``t_k + c``: tick ``k + max(1, ceil(c / dt))``, where the controller starts its
+    next step from that tick's estimate. So every command is one tick late at best. A tick at
+    which no fresh command arrived (after the first) is a *deadline miss*: the last command
+    holds, or the fallback it declared (:attr:`Command.fallback
+    <twosr_mpc.loop.interfaces.Command.fallback>`). A controller's status ends the task when
+    its command arrives. The result counts the misses and their longest run in a row
+    (:class:`~twosr_mpc.loop.result.ComputeStats`).
     """
     require_number(max_time_s, "max_time", maximum=MAX_TIME_S)
     if max_wall_s is not None:
@@ -163,6 +177,11 @@ def run(controller: Controller, task: Task, plant: Plant,
     saturated = 0
     status = "max_time"
     max_steps = int(math.ceil(max_time_s / plant.dt_s - 1e-9))
+    # realtime: the command the plant holds (rest until the first arrives), the one being
+    # computed with the tick it arrives at, and the misses
+    held = Command((0, 0), np.zeros(5))
+    pending: tuple[Command, int] | None = None
+    misses = miss_run = miss_run_max = 0
     for step in range(max_steps + 1):
         if y.fault is not None:
             status = y.fault
@@ -175,12 +194,33 @@ def run(controller: Controller, task: Task, plant: Plant,
         if max_wall_s is not None and time.perf_counter() - wall_start > max_wall_s:
             status = "wall_time"
             break
-        t0 = time.perf_counter()
-        u = controller.make_step(x)
-        compute.append(time.perf_counter() - t0)
-        used = u.info.get("planner_status")
-        if used is not None:
-            planner_status[used] = planner_status.get(used, 0) + 1
+        if realtime:
+            fresh = pending is not None and pending[1] <= step
+            if pending is not None and fresh:
+                held, pending = pending[0], None
+            if pending is None:
+                t0 = clock()
+                computed = controller.make_step(x)
+                c = clock() - t0
+                compute.append(c)
+                used = computed.info.get("planner_status")
+                if used is not None:
+                    planner_status[used] = planner_status.get(used, 0) + 1
+                pending = (computed, step + max(1, math.ceil(c / plant.dt_s - 1e-9)))
+            if step > 0 and not fresh:
+                misses += 1
+                miss_run += 1
+                miss_run_max = max(miss_run_max, miss_run)
+            else:
+                miss_run = 0
+            u = held if fresh or held.fallback is None else held.fallback
+        else:
+            t0 = time.perf_counter()
+            u = controller.make_step(x)
+            compute.append(time.perf_counter() - t0)
+            used = u.info.get("planner_status")
+            if used is not None:
+                planner_status[used] = planner_status.get(used, 0) + 1
         if u.status is not None:
             status = u.status
             break
@@ -235,4 +275,7 @@ def run(controller: Controller, task: Task, plant: Plant,
         estimated_final_error=task_error(x.q, target),
         estimation=_estimation_summary(est_errors),
         estimate_within_3_sigma=_shares(inside),
+        realtime=bool(realtime),
+        deadline_misses=misses,
+        deadline_miss_run_max=miss_run_max,
     )

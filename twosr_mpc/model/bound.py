@@ -99,7 +99,8 @@ class BoundFunction:
     ``f(*args)`` takes one array-like per input (a matrix input in CasADi's column-major
     order, or as its (rows, columns) array) and returns a tuple of new numpy arrays: a column
     vector output as shape (n,), a matrix as (rows, columns). Not reentrant: one instance is
-    for one thread.
+    for one thread. A copy (:mod:`copy`, shallow or deep) binds the Function afresh, so an
+    object that holds one (a filter) can be copied.
 
     Raises
     ------
@@ -116,6 +117,14 @@ class BoundFunction:
                        else (function.size1_out(i), function.size2_out(i))
                        for i in range(function.n_out())]
         self._evaluate = bind(function, self._in, self._out)
+
+    def __copy__(self) -> BoundFunction:
+        return BoundFunction(self.function)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> BoundFunction:
+        # a copy of the buffers would stay unbound (the binding points at the original arrays):
+        # bind the Function afresh (it holds no other state)
+        return BoundFunction(self.function)
 
     def __call__(self, *args: Any) -> tuple[np.ndarray, ...]:
         if len(args) != len(self._in):
