@@ -62,7 +62,7 @@ def main() -> None:
     with open(args.runs, encoding="utf-8") as fh:
         rows = [json.loads(line) for line in fh if line.strip()]
     if args.rebound:
-        rows = [rebound(r) for r in rows]
+        rows = [rebound(r, robot) for r in rows]
     by: dict[str, dict[str, dict]] = {}
     for r in rows:
         if r["success"]:

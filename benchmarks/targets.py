@@ -21,6 +21,7 @@ import statistics
 
 from twosr_mpc.analysis.bench import read_rows, rebound
 from twosr_mpc.analysis.comparison import comparison_table
+from twosr_mpc.config.params import load_robot
 from twosr_mpc.config.suites import SUITE_GROUPS
 
 
@@ -32,7 +33,8 @@ def main() -> None:
     args = parser.parse_args()
     rows = list(read_rows(args.runs).values())
     if args.rebound:
-        rows = [rebound(r) for r in rows]
+        robot = load_robot()
+        rows = [rebound(r, robot) for r in rows]
     print(comparison_table(rows))
     print("| tasks | MPC runs | median MPC / bound | worst p95 (ms) | worst wall (s) |")
     print("|---|---|---|---|---|")

@@ -382,12 +382,12 @@ def test_rebound_takes_the_present_bound_and_keeps_the_rest():
     robot = load_robot()
     old = {"task": "uniform-028", "model": "exact", "variation": None, "planner": "mpc",
            "task_time_s": 285.0, "lower_bound_s": 238.0, "ratio_to_bound": 285.0 / 238.0}
-    new = rebound(old)
+    new = rebound(old, robot)
     bound = task_time_lower_bound(find_case("uniform-028", robot), robot).total_s
     assert new["lower_bound_s"] == bound > old["lower_bound_s"]
     assert new["ratio_to_bound"] == pytest.approx(285.0 / bound, rel=1e-12)
     assert {k: v for k, v in new.items() if k not in ("lower_bound_s", "ratio_to_bound")} == {
         k: v for k, v in old.items() if k not in ("lower_bound_s", "ratio_to_bound")}
-    assert rebound({**old, "task_time_s": None})["ratio_to_bound"] is None
+    assert rebound({**old, "task_time_s": None}, robot)["ratio_to_bound"] is None
     with pytest.raises(InputError, match="no-such-task"):
-        rebound({**old, "task": "no-such-task"})
+        rebound({**old, "task": "no-such-task"}, robot)

@@ -13,6 +13,7 @@ from twosr_mpc.analysis.hybrid_ceiling import (
     differential_steps,
     hybrid_schedule_ceiling,
     replay,
+    replay_sequential,
     sequential_ceiling,
     setpoint_ceiling_s,
 )
@@ -123,40 +124,6 @@ def test_the_setpoint_ceiling_picks_the_plan_of_the_task(robot):
         cycle_ceiling(still, robot)
 
 
-def _replay_sequential(plan, robot) -> dict[str, bool | float]:
-    """Both segments of one nodal model under the sequential plan's requests, simulated
-    independently of its search: whether ``a`` is molten and ``b`` solid at every start of
-    ``a``'s bend, ``b`` molten and ``a`` solid at every start of ``b``'s, and the first sample
-    after ``b``'s cut with both solid, less the slack."""
-    import math
-
-    from twosr_mpc.analysis.bounds import THERMAL_SLACK_S
-    from twosr_mpc.model.thermal_nodes import NodalFibreThermal
-
-    th = robot.thermal
-    dt = CONTROL_PERIOD_S
-    a, b = plan.first, 1 - plan.first
-    melt_a, c_a, t_b, bend_b, c_b = (round(x / dt) for x in (
-        plan.melt_a_s, plan.cut_a_s, plan.b_soft_s, plan.b_bend_s, plan.cut_b_s))
-    sim = NodalFibreThermal(robot)
-    out: dict[str, bool | float] = {"a_bend": True, "b_bend": True, "done_s": math.inf}
-    for k in range(round(600.0 / dt)):
-        st = sim.stiffness
-        if melt_a <= k < melt_a + plan.a_steps:
-            out["a_bend"] = bool(out["a_bend"]) and st[a] == "soft" and st[b] == "rigid"
-        if bend_b <= k < bend_b + plan.b_steps:
-            out["b_bend"] = bool(out["b_bend"]) and st[b] == "soft" and st[a] == "rigid"
-        if k > c_b and st == ("rigid", "rigid"):
-            out["done_s"] = k * dt - THERMAL_SLACK_S
-            return out
-        sp = [0.0, 0.0]
-        sp[a] = th.soft_setpoint_c if k < c_a else th.rigid_setpoint_c
-        sp[b] = (th.warm_setpoint_c if k < t_b else th.soft_setpoint_c if k < c_b
-                 else th.rigid_setpoint_c)
-        sim.step(sp, dt)
-    return out
-
-
 def test_a_task_whose_hybrid_collides_gets_the_sequential_ceiling(robot):
     """uniform-028's single bend ends in self-collision whichever segment bends: no hybrid
     plan; its set-point ceiling is the sequential plan's, which meets its constraints when
@@ -167,12 +134,12 @@ def test_a_task_whose_hybrid_collides_gets_the_sequential_ceiling(robot):
         hybrid_schedule_ceiling(task, robot)
     plan = sequential_ceiling(task, robot)
     assert setpoint_ceiling_s(task, robot) == plan.done_s
-    out = _replay_sequential(plan, robot)
+    out = replay_sequential(plan, robot)
     assert out["a_bend"] and out["b_bend"]
     assert out["done_s"] == pytest.approx(plan.done_s, abs=REPLAY_TOL_S)
     assert plan.b_bend_s == plan.a_solid_s  # b molten in time, no later
-    late = _replay_sequential(dataclasses.replace(plan, b_soft_s=plan.b_soft_s + CONTROL_PERIOD_S),
-                              robot)
+    late = replay_sequential(dataclasses.replace(plan, b_soft_s=plan.b_soft_s + CONTROL_PERIOD_S),
+                             robot)
     assert not late["b_bend"]  # b heated a sample later is not yet molten at a's solid sample
     assert task_time_lower_bound(task, robot).total_s <= plan.done_s < SEQUENTIAL_ABOVE_S
     with pytest.raises(InputError, match="does not reshape both segments"):

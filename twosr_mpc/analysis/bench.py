@@ -44,6 +44,7 @@ from typing import IO, Any
 from tqdm import tqdm
 
 from twosr_mpc.analysis.comparison import comparison_table
+from twosr_mpc.config.params import Robot
 from twosr_mpc.config.suites import SUITE_GROUPS
 from twosr_mpc.config.tasks import Task
 from twosr_mpc.controllers import GREEDY_PLANNERS
@@ -151,12 +152,13 @@ def run_one(run: BenchRun, robot_path: str | None = None) -> dict:
     return {col: row[col] for col in COLUMNS}
 
 
-def rebound(row: dict, robot_path: str | None = None) -> dict:
+def rebound(row: dict, robot: Robot) -> dict:
     """``row`` with ``lower_bound_s`` and ``ratio_to_bound`` computed again by the present
     bound (:func:`~twosr_mpc.analysis.bounds.task_time_lower_bound`), for the row's shipped
     task, model and true robot: the bound is a property of those, not of the run, so a row
     measured before the bound was sharpened can be judged against the sharper one. The other
-    columns are unchanged.
+    columns are unchanged. ``robot`` is the robot file the sweep ran with (its true robots are
+    sampled from it).
 
     Raises
     ------
@@ -167,7 +169,6 @@ def rebound(row: dict, robot_path: str | None = None) -> dict:
     from twosr_mpc.config.suites import find_case
     from twosr_mpc.config.variation import sample_robot
 
-    robot = _robot(robot_path)
     true = robot if row.get("variation") is None else sample_robot(robot, int(row["variation"]))
     lb = float(task_time_lower_bound(find_case(row["task"], robot), true, row["model"]).total_s)
     time_s = row.get("task_time_s")

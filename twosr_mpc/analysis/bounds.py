@@ -214,6 +214,7 @@ __all__ = [
     "HYBRID_GRID_STEP_PER_M",
     "hybrid_window",
     "hybrid_order_free",
+    "hybrid_orders",
 ]
 
 #: Directions of the LP grid for the rigid body's speed (the maximum is inflated by
@@ -785,7 +786,7 @@ def task_time_lower_bound(task: Task, robot: Robot, model: str = "exact",
                  f"{sg.bend_s:.2f} s (<= {sg.max_curvature_rate_per_m_s:.1f} 1/(m s)), solid "
                  f"again by {sg.total_s:.2f} s" for sg in segs if sg.needs_reshape]
         if differential > 0.0:
-            if any(hybrid_order_free(task, robot, first, model) for first in (0, 1)):
+            if hybrid_orders(task, robot, model):
                 parts.append(f"kappa1 - kappa2 must change: one segment bends alone, the other "
                              f"then melts (>= {remelt_time_lower_bound(robot, segments):.2f} s)"
                              f" or the first solidifies between: >= {differential:.2f} s")
@@ -862,6 +863,12 @@ def hybrid_order_free(task: Task, robot: Robot, first: int, model: str = "exact"
     return _window_free(robot, first, tuple(float(v) for v in task.start_q), lo, hi)
 
 
+def hybrid_orders(task: Task, robot: Robot, model: str = "exact") -> tuple[int, ...]:
+    """The segments that may bend the difference alone, the last single step's window free
+    (:func:`hybrid_order_free`); empty when no hybrid plan can reach the task."""
+    return tuple(first for first in (0, 1) if hybrid_order_free(task, robot, first, model))
+
+
 @functools.lru_cache(maxsize=1024)
 def _window_free(robot: Robot, first: int, start: tuple[float, ...], lo: float,
                  hi: float) -> bool:
@@ -895,7 +902,7 @@ def differential_time_lower_bound(task: Task, robot: Robot, model: str = "exact"
     dt = CONTROL_PERIOD_S
     th = thermal_limits(robot, segments)
     sequential = th.solidify_s + dt
-    if any(hybrid_order_free(task, robot, first, model) for first in (0, 1)):
+    if hybrid_orders(task, robot, model):
         middle = min((n_d - 1) * dt + remelt_time_lower_bound(robot, segments), sequential)
     else:
         middle = sequential

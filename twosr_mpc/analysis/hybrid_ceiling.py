@@ -66,7 +66,7 @@ from twosr_mpc.analysis.bounds import (
     bend_distance,
     curvature_rate_limit,
     differential_step_count,
-    hybrid_order_free,
+    hybrid_orders,
     task_time_lower_bound,
 )
 from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
@@ -76,7 +76,7 @@ from twosr_mpc.model.thermal_nodes import NodalFibreThermal
 
 __all__ = ["HORIZON_S", "HybridSchedule", "CycleSchedule", "SequentialSchedule",
            "differential_steps", "hybrid_schedule_ceiling", "cycle_ceiling",
-           "sequential_ceiling", "setpoint_ceiling_s", "replay"]
+           "sequential_ceiling", "setpoint_ceiling_s", "replay", "replay_sequential"]
 
 #: How long any one segment is simulated at most (s): far beyond a heating cycle.
 HORIZON_S = 600.0
@@ -256,7 +256,7 @@ def hybrid_schedule_ceiling(task: Task, robot: Robot) -> HybridSchedule:
     n_single = differential_steps(task, robot)
     tol = task.tol(robot).curvature_per_m
     best = None
-    orders = [first for first in (0, 1) if hybrid_order_free(task, robot, first)]
+    orders = hybrid_orders(task, robot)
     if not orders:
         raise InputError(f"task {task.name!r}: either segment's single bend would end in a "
                          f"shape that curls the body into itself: no hybrid plan")
@@ -458,7 +458,7 @@ def setpoint_ceiling_s(task: Task, robot: Robot) -> float | None:
     if all(abs(task.target_q[3 + j] - task.start_q[3 + j]) <= tol for j in (0, 1)):
         return None
     if differential_step_count(task, robot) is not None:
-        if any(hybrid_order_free(task, robot, first) for first in (0, 1)):
+        if hybrid_orders(task, robot):
             done = hybrid_schedule_ceiling(task, robot).done_s
         else:
             done = sequential_ceiling(task, robot).done_s
@@ -478,7 +478,6 @@ def replay(plan: HybridSchedule, robot: Robot) -> dict[str, bool | float]:
         (both molten at every start of the joint bend), ``a_molten_in_single`` and ``done_s``
         (the first sample after the cuts with both solid, less the slack).
     """
-    th = robot.thermal
     dt = CONTROL_PERIOD_S
     a, b = plan.first, 1 - plan.first
     melt_a = round(plan.melt_a_s / dt)
@@ -501,10 +500,48 @@ def replay(plan: HybridSchedule, robot: Robot) -> dict[str, bool | float]:
         if k > max(c_a, c_b) and st == ("rigid", "rigid"):
             out["done_s"] = k * dt - THERMAL_SLACK_S
             return out
-        sp = [0.0, 0.0]
-        sp[a] = th.soft_setpoint_c if k < c_a else th.rigid_setpoint_c
-        sp[b] = (th.warm_setpoint_c if k < t_b else th.soft_setpoint_c if k < c_b
+        sim.step(_requests(robot, a, k, c_a, t_b, c_b), dt)
+    out["done_s"] = math.inf
+    return out
+
+
+def _requests(robot: Robot, a: int, k: int, c_a: int, t_b: int, c_b: int) -> list[float]:
+    """Both segments' set-points at sample k of a two-segment schedule: ``a`` soft until its
+    cut ``c_a``, ``b`` warm until ``t_b``, then soft until its cut ``c_b``, each rigid after."""
+    th = robot.thermal
+    sp = [0.0, 0.0]
+    sp[a] = th.soft_setpoint_c if k < c_a else th.rigid_setpoint_c
+    sp[1 - a] = (th.warm_setpoint_c if k < t_b else th.soft_setpoint_c if k < c_b
                  else th.rigid_setpoint_c)
-        sim.step(sp, dt)
+    return sp
+
+
+def replay_sequential(plan: SequentialSchedule, robot: Robot) -> dict[str, bool | float]:
+    """Simulate ``plan``'s heater requests on both segments of one model, independently of
+    the search: whether each constraint holds, and the done time found.
+
+    Returns
+    -------
+    dict
+        ``a_bend`` (``a`` molten and ``b`` solid at every start of ``a``'s bend), ``b_bend``
+        (``b`` molten and ``a`` solid at every start of ``b``'s) and ``done_s`` (the first
+        sample after ``b``'s cut with both solid, less the slack).
+    """
+    dt = CONTROL_PERIOD_S
+    a, b = plan.first, 1 - plan.first
+    melt_a, c_a, t_b, bend_b, c_b = (round(x / dt) for x in (
+        plan.melt_a_s, plan.cut_a_s, plan.b_soft_s, plan.b_bend_s, plan.cut_b_s))
+    sim = NodalFibreThermal(robot)
+    out: dict[str, bool | float] = {"a_bend": True, "b_bend": True}
+    for k in range(round(HORIZON_S / dt)):
+        st = sim.stiffness
+        if melt_a <= k < melt_a + plan.a_steps:
+            out["a_bend"] = bool(out["a_bend"]) and st[a] == "soft" and st[b] == "rigid"
+        if bend_b <= k < bend_b + plan.b_steps:
+            out["b_bend"] = bool(out["b_bend"]) and st[b] == "soft" and st[a] == "rigid"
+        if k > c_b and st == ("rigid", "rigid"):
+            out["done_s"] = k * dt - THERMAL_SLACK_S
+            return out
+        sim.step(_requests(robot, a, k, c_a, t_b, c_b), dt)
     out["done_s"] = math.inf
     return out

@@ -182,6 +182,16 @@ def run(controller: Controller, task: Task, plant: Plant,
     held = Command((0, 0), np.zeros(5))
     pending: tuple[Command, int] | None = None
     misses = miss_run = miss_run_max = 0
+
+    def controller_step() -> Command:
+        """The controller's command from the estimate now, its compute time recorded."""
+        t0 = clock()
+        command = controller.make_step(x)
+        compute.append(clock() - t0)
+        used = command.info.get("planner_status")
+        if used is not None:
+            planner_status[used] = planner_status.get(used, 0) + 1
+        return command
     for step in range(max_steps + 1):
         if y.fault is not None:
             status = y.fault
@@ -199,14 +209,8 @@ def run(controller: Controller, task: Task, plant: Plant,
             if pending is not None and fresh:
                 held, pending = pending[0], None
             if pending is None:
-                t0 = clock()
-                computed = controller.make_step(x)
-                c = clock() - t0
-                compute.append(c)
-                used = computed.info.get("planner_status")
-                if used is not None:
-                    planner_status[used] = planner_status.get(used, 0) + 1
-                pending = (computed, step + max(1, math.ceil(c / plant.dt_s - 1e-9)))
+                computed = controller_step()
+                pending = (computed, step + max(1, math.ceil(compute[-1] / plant.dt_s - 1e-9)))
             if step > 0 and not fresh:
                 misses += 1
                 miss_run += 1
@@ -215,12 +219,7 @@ def run(controller: Controller, task: Task, plant: Plant,
                 miss_run = 0
             u = held if fresh or held.fallback is None else held.fallback
         else:
-            t0 = time.perf_counter()
-            u = controller.make_step(x)
-            compute.append(time.perf_counter() - t0)
-            used = u.info.get("planner_status")
-            if used is not None:
-                planner_status[used] = planner_status.get(used, 0) + 1
+            u = controller_step()
         if u.status is not None:
             status = u.status
             break
