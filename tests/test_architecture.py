@@ -25,7 +25,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("twosr_mpc.config.params", "twosr_mpc.config.data", "twosr_mpc"),
     ("twosr_mpc.model",),
     ("twosr_mpc.config",),  # tasks and suites: a task is checked against the model's geometry
-    ("twosr_mpc.loop.interfaces", "twosr_mpc.loop.result", "twosr_mpc.loop.watchdog"),
+    ("twosr_mpc.loop.interfaces", "twosr_mpc.loop.result", "twosr_mpc.loop.watchdog",
+     "twosr_mpc.loop.worker"),
     ("twosr_mpc.plants", "twosr_mpc.controllers", "twosr_mpc.estimators"),
     ("twosr_mpc.loop.simulator", "twosr_mpc.loop"),
     ("twosr_mpc.analysis",),

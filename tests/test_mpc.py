@@ -341,7 +341,8 @@ def test_a_bend_ends_where_the_segment_comes_to_rest(robot):
             y = plant.make_step(Command((0, 1), np.zeros(5)))
         for _ in range(steps):
             y_before, y = y, plant.make_step(Command((0, 1), v))
-        planner._v_sent, planner._q_prev, planner._omega = v, np.asarray(y_before.q), omega
+        planner._sent.append(v)  # the command acting in the last step
+        planner._q_prev, planner._omega = np.asarray(y_before.q), omega
         predicted = planner._coast(np.asarray(y.q))
         assert predicted[0] == 0.0
         kappa_stop = float(y.q[4])
@@ -360,7 +361,7 @@ def test_a_bend_ends_where_the_segment_comes_to_rest(robot):
     # a bend asked of a segment the alloy does not yet let move: nothing turns, nothing coasts
     planner._q_prev = np.array([0.25, 0.25, 0.0, 0.0, 0.0])
     assert not planner._coast(planner._q_prev).any()
-    planner._v_sent = np.zeros(5)  # at rest nothing coasts
+    planner._sent.append(np.zeros(5))  # at rest nothing coasts
     assert not planner._coast(np.array([0.25, 0.25, 0.0, 0.0, 1.0])).any()
 
 
@@ -521,13 +522,13 @@ def test_a_bend_names_its_goal_for_the_watchdog(robot):
     planner.reset(task)
     planner._plan = _kinds_plan(0, hybrid=0)
     q = np.asarray(task.start_q, dtype=float)
-    v, goal = planner._move(q, Estimate(50.0, q, ("soft", "rigid")), (True, True), False)
+    v, goal, _ = planner._move(q, Estimate(50.0, q, ("soft", "rigid")), (True, True), False)
     assert np.isnan(goal[[0, 1, 2, 4]]).all()
     # the single bend ends where kappa_0 - kappa_1 is the target's -30 - (-25) = -5
     assert goal[3] == pytest.approx(20.0 - 5.0)
     assert v[0] != 0.0
-    v, goal = planner._move(q, Estimate(50.0, q, ("transitioning", "rigid")), (True, True),
-                            False)
+    v, goal, _ = planner._move(q, Estimate(50.0, q, ("transitioning", "rigid")),
+                               (True, True), False)
     assert goal is None and not v.any()
     assert MOTION_GOAL == "motion_goal"
 

@@ -106,7 +106,8 @@ def test_a_solve_json_file_reads_back_as_it_was_written(cli, tmp_path):
     data = json.loads(path.read_text())
     assert list(data["compute"]) == ["total_s", "steps", "per_step_p50_s", "per_step_p95_s",
                                      "max_s", "per_step_p999_s", "realtime", "deadline_misses",
-                                     "deadline_miss_run_max", "wall_s"]
+                                     "deadline_miss_run_max", "plan_age_p50_s", "plan_age_p95_s",
+                                     "plan_age_max_s", "lanes", "wall_s"]
     assert data["compute"]["realtime"] is False and data["compute"]["deadline_misses"] == 0
     back = RunResult.from_dict(data)
     assert back.wall_s == data["compute"]["wall_s"] > 0

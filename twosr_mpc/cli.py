@@ -212,6 +212,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _lanes_line(res: RunResult) -> str:
+    """The solve summary's line on the worker's jobs and the age of the plans followed."""
+    c = res.compute
+    lanes = ", ".join(f"{lane} {d['jobs']} jobs (latency p50 {d['latency_p50_s']:.2f} s, max "
+                      f"{d['latency_max_s']:.2f} s)" for lane, d in c.lanes.items())
+    return (f"  worker: {lanes}; plans followed at age p50 {c.plan_age_p50_s:.2f} s, "
+            f"max {c.plan_age_max_s:.2f} s")
+
+
 def _check_output(path: str | None, suffixes: tuple[str, ...], what: str) -> None:
     if path is None:
         return
@@ -293,6 +302,7 @@ def _summary(res: RunResult) -> str:
            f"{np.max(res.compute_s) * 1e3:.0f} ms per step)" if res.compute_s.size else ""),
     ] + ([f"  realtime: {res.deadline_misses} deadline misses, at most "
           f"{res.deadline_miss_run_max} in a row"] if res.realtime else [])
+      + ([_lanes_line(res)] if res.compute.lanes else [])
       + (["  planner status: " + ", ".join(f"{k} {v}" for k, v in sorted(
         res.planner_status.items()))] if res.planner_status else []))
 

@@ -69,7 +69,8 @@ COLUMNS = (
     "estimate_final_orientation_rad", "estimate_final_curvature_per_m",
     "estimate_within_3_sigma_min", "compute_p50_s",
     "compute_p95_s", "compute_max_s", "wall_s", "planner_status", "compute_p999_s", "realtime",
-    "deadline_misses", "deadline_miss_run_max",
+    "deadline_misses", "deadline_miss_run_max", "plan_age_p50_s", "plan_age_max_s",
+    "modes_latency_max_s", "motion_latency_max_s", "compute_steps",
 )
 
 #: Serialises runs in threads of one process (the shared CasADi Functions are not thread-safe).

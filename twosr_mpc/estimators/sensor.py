@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twosr_mpc.config.params import Robot
+from twosr_mpc.config.params import CONTROL_PERIOD_S, Robot
 from twosr_mpc.config.tasks import Task
 from twosr_mpc.errors import InputError, require_number
 from twosr_mpc.estimators.configuration import ConfigurationEKF, ConfigurationEKFOptions
@@ -135,6 +135,7 @@ class SensorEstimator:
         self.robot = robot
         self.options = options or SensorOptions()
         self.filter = ThermalEKF(robot, self.options.thermal)
+        self.filter.prepare(CONTROL_PERIOD_S)  # built now, not in the first control step
         self.model = model
         #: the configuration filter, under the camera (built at the first reading without q)
         self.configuration: ConfigurationEKF | None = None

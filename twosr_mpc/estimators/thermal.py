@@ -448,7 +448,9 @@ class ThermalEKF:
 
     # ------------------------------------------------------------------ filter
 
-    def _set_dt(self, dt_s: float) -> None:
+    def prepare(self, dt_s: float) -> None:
+        """Build the filter's CasADi Functions for steps of ``dt_s`` now, rather than in the
+        first :meth:`update` with that step (a control step must not build them)."""
         n = substeps_for(self.robot, dt_s)
         if n not in self._calls:
             predict, correct = _ekf_functions(self.robot, n)
@@ -457,6 +459,10 @@ class ThermalEKF:
                                self._lat], [self._zp, self._pp]),
                 bind(correct, [self._zp, self._pp, self._gain, self._reff, self._nu],
                      [self._z, self._p]))
+
+    def _set_dt(self, dt_s: float) -> None:
+        n = substeps_for(self.robot, dt_s)
+        self.prepare(dt_s)
         self._n = n
         self._dt[0] = float(dt_s)
         self._q[:] = self._q_rate * float(dt_s)

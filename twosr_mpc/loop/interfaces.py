@@ -25,9 +25,10 @@ import numpy as np
 from twosr_mpc.config.params import Robot
 from twosr_mpc.config.tasks import Task
 from twosr_mpc.errors import InputError
+from twosr_mpc.loop.worker import InlineWorker, Worker
 from twosr_mpc.model.camera import CameraFrame
 
-__all__ = ["Measurement", "Estimate", "Command", "Controller", "Plant", "Estimator",
+__all__ = ["Measurement", "Estimate", "Command", "Controller", "Plant", "Estimator", "Timing",
            "STIFFNESS_STATES", "mode_of", "exact_q"]
 
 
@@ -185,6 +186,27 @@ class Command:
     info: dict = field(default_factory=dict)
     warm: tuple[bool, bool] = (False, False)
     fallback: Command | None = None
+
+
+@dataclass(frozen=True)
+class Timing:
+    """How the loop runs a controller's steps, handed to a controller that has a
+    ``bind(timing)`` method before each task (:func:`~twosr_mpc.loop.simulator.run`).
+
+    Attributes
+    ----------
+    command_delay_s : float
+        From the estimate a step starts from to when its command reaches the plant (s): 0 with
+        free compute, one control period when compute is charged in simulated time (the
+        command arrives at the next tick at best). A controller samples its plans at the time
+        its command will act.
+    worker : Worker
+        Where its long computations run (:mod:`twosr_mpc.loop.worker`): done at once with free
+        compute, beside the loop, in simulated time, when compute is charged.
+    """
+
+    command_delay_s: float = 0.0
+    worker: Worker = field(default_factory=InlineWorker)
 
 
 @runtime_checkable

@@ -41,7 +41,8 @@ SUMMARY_KEYS = (
     "estimate_final_position_m", "estimate_final_orientation_rad",
     "estimate_final_curvature_per_m", "estimate_within_3_sigma_min", "compute_p50_s",
     "compute_p95_s", "compute_max_s", "wall_s", "planner_status", "compute_p999_s",
-    "realtime", "deadline_misses", "deadline_miss_run_max",
+    "realtime", "deadline_misses", "deadline_miss_run_max", "plan_age_p50_s", "plan_age_max_s",
+    "modes_latency_max_s", "motion_latency_max_s", "compute_steps",
 )
 
 #: Top-level keys of the JSON, in the order :meth:`RunResult.to_dict` writes them.
@@ -67,10 +68,18 @@ _TELEMETRY_WIDTHS = {"temperature_c": 2, "measured_c": 2, "melt_fraction": 2,
 
 @dataclass(frozen=True)
 class ComputeStats:
-    """The compute time of a run's controller steps: total, count, per-step p50, p95, p99.9 and
-    max (s; 0 when there was no step), and, for a run whose compute was charged in simulated
-    time (:func:`~twosr_mpc.loop.simulator.run` with ``realtime``), the control ticks on which
-    no fresh command was ready and the longest run of them in a row (0 otherwise)."""
+    """The compute time of a run's control steps (the estimator's update and the controller's
+    step; a controller's jobs on a :mod:`worker <twosr_mpc.loop.worker>` are not in them): total,
+    count, per-step p50, p95, p99.9 and max (s; 0 when there was no step), and, for a run whose
+    compute was charged in simulated time (:func:`~twosr_mpc.loop.simulator.run` with
+    ``realtime``), the control ticks on which no fresh command was ready and the longest run of
+    them in a row (0 otherwise).
+
+    ``plan_age_*`` summarise the age of the plan each command was sampled from (from the
+    estimate the plan was computed from to when the command acts, s), over the steps whose
+    controller reported one (0 when none did); ``lanes`` the jobs of each worker lane
+    (:func:`~twosr_mpc.loop.worker.lane_summary`; empty when the controller ran none).
+    """
 
     total_s: float
     steps: int
@@ -81,21 +90,31 @@ class ComputeStats:
     realtime: bool = False
     deadline_misses: int = 0
     deadline_miss_run_max: int = 0
+    plan_age_p50_s: float = 0.0
+    plan_age_p95_s: float = 0.0
+    plan_age_max_s: float = 0.0
+    lanes: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
     @classmethod
     def of(cls, compute_s: np.ndarray, realtime: bool = False, deadline_misses: int = 0,
-           deadline_miss_run_max: int = 0) -> ComputeStats:
-        """The summary of per-step compute times (and of the deadline misses counted)."""
+           deadline_miss_run_max: int = 0, plan_age_s: np.ndarray | None = None,
+           lanes: Mapping[str, Mapping[str, Any]] | None = None) -> ComputeStats:
+        """The summary of per-step compute times (and of the deadline misses counted, the plan
+        ages and the worker's lanes)."""
         c = np.asarray(compute_s, dtype=float)
+        a = np.zeros(0) if plan_age_s is None else np.asarray(plan_age_s, dtype=float)
 
-        def pct(p: float) -> float:
-            return float(np.percentile(c, p)) if c.size else 0.0
+        def pct(x: np.ndarray, p: float) -> float:
+            return float(np.percentile(x, p)) if x.size else 0.0
 
         return cls(total_s=float(np.sum(c)) if c.size else 0.0, steps=int(c.size),
-                   per_step_p50_s=pct(50), per_step_p95_s=pct(95),
-                   max_s=float(np.max(c)) if c.size else 0.0, per_step_p999_s=pct(99.9),
+                   per_step_p50_s=pct(c, 50), per_step_p95_s=pct(c, 95),
+                   max_s=float(np.max(c)) if c.size else 0.0, per_step_p999_s=pct(c, 99.9),
                    realtime=bool(realtime), deadline_misses=int(deadline_misses),
-                   deadline_miss_run_max=int(deadline_miss_run_max))
+                   deadline_miss_run_max=int(deadline_miss_run_max),
+                   plan_age_p50_s=pct(a, 50), plan_age_p95_s=pct(a, 95),
+                   plan_age_max_s=float(np.max(a)) if a.size else 0.0,
+                   lanes={k: dict(v) for k, v in (lanes or {}).items()})
 
     def as_dict(self) -> dict[str, Any]:
         """The ``compute`` object of the JSON (without ``wall_s``, which the result adds)."""
@@ -103,7 +122,15 @@ class ComputeStats:
                 "per_step_p50_s": self.per_step_p50_s, "per_step_p95_s": self.per_step_p95_s,
                 "max_s": self.max_s, "per_step_p999_s": self.per_step_p999_s,
                 "realtime": self.realtime, "deadline_misses": self.deadline_misses,
-                "deadline_miss_run_max": self.deadline_miss_run_max}
+                "deadline_miss_run_max": self.deadline_miss_run_max,
+                "plan_age_p50_s": self.plan_age_p50_s, "plan_age_p95_s": self.plan_age_p95_s,
+                "plan_age_max_s": self.plan_age_max_s,
+                "lanes": {k: dict(v) for k, v in self.lanes.items()}}
+
+    def lane_latency_max_s(self, lane: str) -> float | None:
+        """The longest latency of a job of ``lane`` (s), None when the lane ran none."""
+        entry = self.lanes.get(lane)
+        return None if entry is None else float(entry["latency_max_s"])
 
 
 def _shares_from(d: Mapping[str, Any] | None) -> tuple[float, float, float, float, float] | None:
@@ -173,6 +200,8 @@ class RunResult:
     realtime: bool = False
     deadline_misses: int = 0
     deadline_miss_run_max: int = 0
+    plan_age_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    lanes: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def sigma(self) -> np.ndarray:
@@ -209,7 +238,8 @@ class RunResult:
     def compute(self) -> ComputeStats:
         """The compute summary: :attr:`stored_compute`, else that of ``compute_s``."""
         return self.stored_compute if self.stored_compute is not None else ComputeStats.of(
-            self.compute_s, self.realtime, self.deadline_misses, self.deadline_miss_run_max)
+            self.compute_s, self.realtime, self.deadline_misses, self.deadline_miss_run_max,
+            self.plan_age_s, self.lanes)
 
     def to_dict(self) -> dict:
         """A JSON-ready dict (the ``solve --json`` output; :func:`fileio.write_json` turns the
@@ -311,7 +341,11 @@ class RunResult:
                 per_step_p999_s=float(comp.get("per_step_p999_s", comp["max_s"])),
                 realtime=bool(comp.get("realtime", False)),
                 deadline_misses=int(comp.get("deadline_misses", 0)),
-                deadline_miss_run_max=int(comp.get("deadline_miss_run_max", 0))),
+                deadline_miss_run_max=int(comp.get("deadline_miss_run_max", 0)),
+                plan_age_p50_s=float(comp.get("plan_age_p50_s", 0.0)),
+                plan_age_p95_s=float(comp.get("plan_age_p95_s", 0.0)),
+                plan_age_max_s=float(comp.get("plan_age_max_s", 0.0)),
+                lanes={str(k): dict(v) for k, v in comp.get("lanes", {}).items()}),
             realtime=bool(comp.get("realtime", False)),
             deadline_misses=int(comp.get("deadline_misses", 0)),
             deadline_miss_run_max=int(comp.get("deadline_miss_run_max", 0)),
@@ -350,6 +384,10 @@ class RunResult:
             "planner_status": dict(self.planner_status), "compute_p999_s": c.per_step_p999_s,
             "realtime": c.realtime, "deadline_misses": c.deadline_misses,
             "deadline_miss_run_max": c.deadline_miss_run_max,
+            "plan_age_p50_s": c.plan_age_p50_s, "plan_age_max_s": c.plan_age_max_s,
+            "modes_latency_max_s": c.lane_latency_max_s("modes"),
+            "motion_latency_max_s": c.lane_latency_max_s("motion"),
+            "compute_steps": c.steps,
         }
 
 
@@ -595,3 +633,12 @@ def validate(data: Any) -> None:
     for key in ("deadline_misses", "deadline_miss_run_max"):
         if key in comp:
             _count(comp[key], f"compute {key}")
+    for key in ("plan_age_p50_s", "plan_age_p95_s", "plan_age_max_s"):
+        if key in comp:
+            _number(comp[key], f"compute {key}")
+    lanes = comp.get("lanes", {})
+    if not isinstance(lanes, Mapping) or not all(
+            isinstance(k, str) and isinstance(v, Mapping) and _is_real(v.get("latency_max_s"))
+            for k, v in lanes.items()):
+        raise InputError(f"compute lanes must map lane names to job summaries, got "
+                         f"{short_repr(lanes)}")

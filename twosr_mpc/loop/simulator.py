@@ -27,9 +27,10 @@ from twosr_mpc.config.tasks import Task, error_vector, task_error, wrap_angle
 from twosr_mpc.config.variation import variation_values
 from twosr_mpc.errors import require_number
 from twosr_mpc.estimators import default_estimator
-from twosr_mpc.loop.interfaces import Command, Controller, Estimate, Estimator, Plant
+from twosr_mpc.loop.interfaces import Command, Controller, Estimate, Estimator, Plant, Timing
 from twosr_mpc.loop.result import RunResult
 from twosr_mpc.loop.watchdog import MOTION_GOAL, ProgressWatchdog, WatchdogOptions
+from twosr_mpc.loop.worker import InlineWorker, SimulatedWorker, Worker, lane_summary
 from twosr_mpc.model.modes import motion_mode
 from twosr_mpc.model.wheels import wheel_functions
 
@@ -151,6 +152,17 @@ def run(controller: Controller, task: Task, plant: Plant,
     <twosr_mpc.loop.interfaces.Command.fallback>`). A controller's status ends the task when
     its command arrives. The result counts the misses and their longest run in a row
     (:class:`~twosr_mpc.loop.result.ComputeStats`).
+
+    The compute of a step is the estimator's update that made its estimate and the
+    controller's step, both timed by ``clock``. A controller with a ``bind(timing)`` method is
+    given a :class:`~twosr_mpc.loop.interfaces.Timing` before the task: the delay of its
+    commands (one control period with ``realtime``, else 0) and the worker its long
+    computations run on (:mod:`twosr_mpc.loop.worker`: a
+    :class:`~twosr_mpc.loop.worker.SimulatedWorker` with ``realtime``, whose jobs' time is not
+    the step's, else an :class:`~twosr_mpc.loop.worker.InlineWorker`, whose jobs are part of
+    the step that submits them). The age of the plan a command was sampled from, when the
+    controller reports it (``Command.info["plan_age_s"]``), and the worker's jobs are summarised
+    in the result's compute.
     """
     require_number(max_time_s, "max_time", maximum=MAX_TIME_S)
     if max_wall_s is not None:
@@ -160,11 +172,17 @@ def run(controller: Controller, task: Task, plant: Plant,
     robot = plant.robot
     tol = task.tol(robot)
     target = task.target_q
+    worker: Worker = SimulatedWorker(plant.dt_s, clock) if realtime else InlineWorker(clock)
+    bind = getattr(controller, "bind", None)
+    if callable(bind):
+        bind(Timing(command_delay_s=plant.dt_s if realtime else 0.0, worker=worker))
     controller.reset(task)
     y = plant.reset(task.start_q)
     if estimator is None:
         estimator = default_estimator(controller.robot, y)
+    t0 = clock()
     x = estimator.reset(task, y)
+    estimate_s = clock() - t0  # the estimator's share of the next step's compute
     truth = plant.stiffness  # the plant's, for the success check and the record only
     ts, qs, stiff = [y.t_s], [plant.q.copy()], [truth]
     est_errors = [_estimation_error(x.q, plant.q)]
@@ -173,6 +191,7 @@ def run(controller: Controller, task: Task, plant: Plant,
     vs: list[np.ndarray] = []
     omegas: list[np.ndarray] = []
     compute: list[float] = []
+    plan_ages: list[float] = []
     planner_status: dict[str, int] = {}
     saturated = 0
     status = "max_time"
@@ -184,13 +203,17 @@ def run(controller: Controller, task: Task, plant: Plant,
     misses = miss_run = miss_run_max = 0
 
     def controller_step() -> Command:
-        """The controller's command from the estimate now, its compute time recorded."""
-        t0 = clock()
+        """The controller's command from the estimate now, the step's compute recorded (the
+        estimator's update and the controller's step, less the worker's jobs)."""
+        busy, t0 = worker.busy_s, clock()
         command = controller.make_step(x)
-        compute.append(clock() - t0)
+        compute.append(estimate_s + (clock() - t0) - (worker.busy_s - busy))
         used = command.info.get("planner_status")
         if used is not None:
             planner_status[used] = planner_status.get(used, 0) + 1
+        age = command.info.get("plan_age_s")
+        if age is not None and math.isfinite(age):
+            plan_ages.append(float(age))
         return command
     for step in range(max_steps + 1):
         if y.fault is not None:
@@ -226,7 +249,9 @@ def run(controller: Controller, task: Task, plant: Plant,
         moving = _commanded_peak(controller.robot, x, u.v) > (
             dog.options.moving_fraction * controller.robot.motors.max_wheel_speed_rad_s)
         y = plant.make_step(u)
+        t0 = clock()
         x = estimator.make_step(u, y)
+        estimate_s = clock() - t0
         goal, phase = _motion_goal(u, x.q, target)
         stalled = dog.update(plant.dt_s, _weighted_error(robot, x.q, goal), moving, phase)
         saturated += int(plant.saturated)
@@ -277,4 +302,6 @@ def run(controller: Controller, task: Task, plant: Plant,
         realtime=bool(realtime),
         deadline_misses=misses,
         deadline_miss_run_max=miss_run_max,
+        plan_age_s=np.asarray(plan_ages),
+        lanes=lane_summary(worker.records) if isinstance(worker, SimulatedWorker) else {},
     )

@@ -472,7 +472,7 @@ class MotionPlanner:
 
     def plan(self, q: np.ndarray, q_goal: np.ndarray, columns: tuple[int, ...],
              sigma: tuple[int, int], omega_prev: np.ndarray | None = None,
-             goal_radius: float = 0.0) -> MotionPlan:
+             goal_radius: float = 0.0, shift_s: float | None = None) -> MotionPlan:
         """Plan the motion from q towards q_goal in mode sigma with the inputs ``columns``.
 
         Parameters
@@ -493,6 +493,9 @@ class MotionPlanner:
         goal_radius : float, optional
             Radius rho of the ball around q_goal, in the weighted (tolerance) units of
             ``robot.weights``, that the ``"reach"`` stage cost aims into (ignored by the others).
+        shift_s : float, optional
+            The time since the previous plan (s), by which it is shifted for the warm start and
+            for a ``"shifted"`` plan; by default ``options.shift`` (calls one shift apart).
 
         Returns
         -------
@@ -507,8 +510,10 @@ class MotionPlanner:
         nlp = self._nlp(key)
         opt = self.options
         memory = self._memory if self._memory is not None and self._memory.key == key else None
+        shift = opt.shift if shift_s is None else require_number(shift_s, "shift_s",
+                                                                 strict=False)
 
-        x0, lam_x0, lam_g0 = self._initial_guess(nlp, memory, q0, goal)
+        x0, lam_x0, lam_g0 = self._initial_guess(nlp, memory, q0, goal, shift)
         lbx, ubx = nlp.bounds(q0)
         lbg, ubg = nlp.lbg, nlp.ubg
         if not (_is_real(goal_radius) and goal_radius >= 0.0):
@@ -545,7 +550,6 @@ class MotionPlanner:
             self._memory = _Memory(key, plan, np.asarray(sol["lam_x"]).ravel(),
                                    np.asarray(sol["lam_g"]).ravel(), 0.0)
         else:
-            shift = opt.shift
             if memory is not None and memory.plan.status != "fallback" and (
                     memory.age_s + shift < opt.horizon * opt.step - 1e-9):
                 v_seq = _shift_v(np.asarray(memory.plan.v_sequence), shift / opt.step)
@@ -585,13 +589,15 @@ class MotionPlanner:
         return nlp
 
     def _initial_guess(self, nlp: _Nlp, memory: _Memory | None, q0: np.ndarray,
-                       goal: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-        """x0 (and multipliers) from the previous plan shifted, else the proportional rollout."""
+                       goal: np.ndarray, shift_s: float
+                       ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """x0 (and multipliers) from the previous plan shifted by ``shift_s``, else the
+        proportional rollout."""
         opt = self.options
         if memory is None:
             v_seq, q_seq = self._rollout(nlp, q0, goal=goal)
             return nlp.to_x(v_seq, q_seq, q0), None, None
-        steps = opt.shift / opt.step
+        steps = shift_s / opt.step
         prev = memory.plan
         v_seq = _shift_v(np.asarray(prev.v_sequence), steps)
         q_seq = _shift_q(np.asarray(prev.q_sequence), steps)

@@ -37,6 +37,28 @@ A segment the estimator called soft, then transitioning again because the bend a
 moved nothing (its retry), stays soft for the step until its heater goes off
 (:meth:`MPCPlanner._acting`): the bend is asked for on every step, as greedy does.
 
+**The control step calls no solver.** The mode layer's solve (its thermal predictions, collision
+checks and HiGHS) and the motion NLPs are jobs on the loop's worker
+(:mod:`~twosr_mpc.controllers.mpc.jobs`; lanes ``"modes"`` and ``"motion"``, one job of each kind
+in flight). With free compute a job is done when it is submitted and the step uses it at once.
+With compute charged in simulated time (``run(..., realtime=True)``), where its result arrives
+some ticks later and every command acts a tick after its estimate
+(:class:`~twosr_mpc.loop.interfaces.Timing`):
+
+* the step follows the latest motion plan, sampled at the time its command will act; a motion
+  job plans from where the robot will be when its plan starts (the estimate moved on by the
+  commands already sent and the held plan's, over the last job's latency and the command
+  delay), and its plan takes over at that start;
+* a new schedule takes over when it arrives; while one asked for by a changed state is on its
+  way, the heaters keep their requests (the old plan's timing is not the new state's);
+* the step waits at rest, heaters off (``"waiting"``), for the task's first schedule;
+* a bend's coast counts the command delay, and the command's ``fallback`` (a tick without a
+  fresh command) is the held plan's next input.
+
+What remains in the step is a bounded amount of arithmetic: the decisions on the estimate, a few
+evaluations of CasADi Functions (the Jacobian, the wheel matrix), the plan's sample, and the
+weighted greedy fall-back's rule when it is in force.
+
 Fall-backs, recorded per step in ``Command.info["planner_status"]``: a schedule that fails or
 does not check -> the previous schedule, shifted to now (``"shifted"``); none, or every solve
 failing for ``stuck_after_s`` -> the weighted greedy planner's command (``"greedy"``;
@@ -47,7 +69,10 @@ step); a non-finite input is never sent.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -57,6 +82,7 @@ from twosr_mpc.config.tasks import Task, error_vector
 from twosr_mpc.controllers.confidence import DECISION_Z, q_sigma
 from twosr_mpc.controllers.greedy import WeightedGreedyPlanner
 from twosr_mpc.controllers.mpc.drive import DriveOptions, MinTimeDrive
+from twosr_mpc.controllers.mpc.jobs import MODES_LANE, MOTION_LANE, HeldMotion, JobSlot
 from twosr_mpc.controllers.mpc.motion import MotionOptions, MotionPlanner
 from twosr_mpc.controllers.mpc.schedule import (
     Schedule,
@@ -65,7 +91,7 @@ from twosr_mpc.controllers.mpc.schedule import (
     check_cycles,
 )
 from twosr_mpc.errors import InputError, require_number
-from twosr_mpc.loop.interfaces import Command, Estimate
+from twosr_mpc.loop.interfaces import Command, Estimate, Timing
 from twosr_mpc.loop.watchdog import MOTION_GOAL
 from twosr_mpc.model.case3 import case3_invariant
 from twosr_mpc.model.collision import self_collision
@@ -76,8 +102,13 @@ from twosr_mpc.model.wheels import wheel_functions
 
 __all__ = ["MPCOptions", "MPCPlanner", "PLANNER_STATUSES"]
 
-#: Values of ``Command.info["planner_status"]``.
-PLANNER_STATUSES = ("mpc", "shifted", "greedy")
+#: Values of ``Command.info["planner_status"]``: acting on a schedule of the mode layer (the
+#: latest, or the previous one shifted to now when the latest solve failed), the greedy
+#: fall-back, or waiting at rest for the first schedule of the task (its solve in flight).
+PLANNER_STATUSES = ("mpc", "shifted", "greedy", "waiting")
+
+#: The context of a minimum-time drive plan (:class:`~twosr_mpc.controllers.mpc.jobs.HeldMotion`).
+_DRIVE = ("drive",)
 
 #: Samples along each bend's curvature path when checking it for LU collisions.
 _COLLISION_SAMPLES = 25
@@ -173,6 +204,11 @@ class MPCOptions:
                              f"curvature_margin, got {self.goal_radius}")
 
 
+def _keyed(key: tuple, solve: Callable[[], Schedule | None]) -> tuple[tuple, Schedule | None]:
+    """A schedule solve's answer with the state it was solved for."""
+    return key, solve()
+
+
 class MPCPlanner:
     """The mixed-integer MPC as a closed-loop controller (see the module docstring).
 
@@ -215,8 +251,22 @@ class MPCPlanner:
         self._cold: tuple[tuple[float, float], tuple[float, float]] | None = None
         self._hybrid_memo: dict[int, tuple[float, float, bool]] = {}
         self._free_paths: dict[tuple[float, float, float, float], bool] = {}
+        self._timing = Timing()
+        self._schedule_slot = JobSlot()
+        self._motion_slot = JobSlot()
 
     # -- state ---------------------------------------------------------------------------------
+
+    def bind(self, timing: Timing) -> None:
+        """Run the solves on ``timing.worker`` and sample the plans ``timing.command_delay_s``
+        ahead (called by the loop before :meth:`reset`; by default the solves are done at once
+        and the command acts at once, see :mod:`~twosr_mpc.controllers.mpc.jobs`).
+
+        Parameters
+        ----------
+        timing : Timing
+        """
+        self._timing = timing
 
     def reset(self, task: Task) -> None:
         """Prepare for a new task: no estimate yet, no schedule, the motion NLPs' warm starts
@@ -242,7 +292,21 @@ class MPCPlanner:
         self._free_paths = {}
         self.motion.reset()
         self.drive.reset()
-        self._motion_plan: tuple | None = None
+        self._schedule_slot.clear()
+        self._motion_slot.clear()
+        self._held: HeldMotion | None = None
+        self._upcoming: HeldMotion | None = None  # arrived, to be followed from its start
+        self._motion_latency_ticks = 1
+        self._drive_rejected = False
+        self._t_motion: float | None = None  # when the last motion NLP job was submitted
+        self._collected_s = -math.inf  # when the last schedule collected was submitted
+        self._cut_seen_s: float | None = None
+        self._plan_key: tuple | None = None  # the state the plan in force was solved for
+        self._hold_heaters = False
+        self._delay_ticks = max(0, round(self._timing.command_delay_s / self.dt_s))
+        # the inputs sent, the oldest first: the first is the one acting on the robot now
+        self._sent: deque[np.ndarray] = deque([np.zeros(5)] * (self._delay_ticks + 1),
+                                              maxlen=self._delay_ticks + 1)
         self._omega = np.zeros(4)
         self._v_sent = np.zeros(5)
         self._sigma = np.zeros(5)  # the estimate's standard deviations (zero: exact)
@@ -349,8 +413,11 @@ class MPCPlanner:
         (the plant's rate-limited allocation). The speed is the measured one: the last step's
         measured change of the curvatures over the change the last command asked for, times
         the wheel speeds it asked for (a bend asked of a segment the alloy does not yet let
-        move turns no wheel, and one just started turns them slower than asked)."""
-        v, prev = self._v_sent, self._q_prev
+        move turns no wheel, and one just started turns them slower than asked). A command that
+        acts a tick after it was computed (compute charged in simulated time) stops the wheels
+        a tick later, and the last step's change was asked for by the command sent then: the
+        curvatures move on by a step's change more per tick of delay."""
+        v, prev = self._sent[0], self._q_prev
         mode = _input_mode(v)
         if prev is None or mode == RIGID or not v[:2].any():
             return np.zeros(2)
@@ -362,7 +429,8 @@ class MPCPlanner:
                      if abs(a) > 1e-12), default=0.0)
         step = self.robot.motors.max_wheel_accel_rad_s2 * self.dt_s
         n = math.ceil(scale * float(np.max(np.abs(self._omega))) / step - 0.01)
-        return moved * max(n - 1, 0) / 2.0
+        coast = moved * max(n - 1, 0) / 2.0
+        return coast + moved * self._delay_ticks if self._delay_ticks else coast
 
     def _bend_time_s(self, q: np.ndarray, j: int, kappa_goal: float | None = None) -> float:
         """Seconds to bend segment j to its target (or to ``kappa_goal``) by its own LU
@@ -618,25 +686,153 @@ class MPCPlanner:
         tol, unit = self._task.tol(self.robot), self.robot.tolerances
         return self.options.goal_radius * min(getattr(tol, a) / getattr(unit, a) for a in parts)
 
-    def _motion(self, y: Estimate, q: np.ndarray, goal: np.ndarray,
-                columns: tuple[int, ...], mode: tuple[int, int]) -> np.ndarray:
+    def _collect_motion(self, y: Estimate) -> None:
+        """Take the motion job in flight once it is ready: its plan is followed from when it
+        starts (at once with free compute; a rejected minimum-time drive, None, sends the next
+        rigid step to the tracking NLP)."""
+        job = self._motion_slot.collect(y.t_s)
+        if job is None:
+            return
+        rec = job.record
+        self._motion_latency_ticks = max(1, round((rec.ready_s - rec.submitted_s) / self.dt_s))
+        held = job.result()
+        if held is None:
+            self._drive_rejected = True
+        else:
+            self._upcoming = held
+
+    def _sample(self, y: Estimate, kinds: tuple[tuple, ...]
+                ) -> tuple[np.ndarray, HeldMotion | None]:
+        """The held plan's input when the command will act (the estimate's time plus the
+        command delay), if the plan is of one of the contexts ``kinds``; else rest. A plan that
+        arrived before its start takes over at its start."""
+        t_act = y.t_s + self._timing.command_delay_s
+        if self._upcoming is not None and self._upcoming.t0_s <= t_act + 1e-9:
+            self._held, self._upcoming = self._upcoming, None
+        held = self._held
+        if held is None or held.context not in kinds:
+            return np.zeros(5), None
+        return held.v_at(t_act), held
+
+    def _motion_free(self) -> bool:
+        """Whether a motion solve may be submitted: none in flight and none waiting to start."""
+        return self._motion_slot.free and self._upcoming is None
+
+    def _start(self, y: Estimate, kinds: tuple[tuple, ...]) -> tuple[float, list[np.ndarray]]:
+        """When a motion plan submitted now starts to act, and the inputs that act on the robot
+        until then (from which the job predicts where it starts): with free compute now and
+        none; with compute charged, the commands already sent, then the held plan's, until
+        the plan is ready (as long as the last motion job took) and its first command acts
+        (the command delay)."""
+        d = self._delay_ticks
+        if not d:
+            return y.t_s, []
+        ticks = d + self._motion_latency_ticks
+        held = self._held if self._held is not None and self._held.context in kinds else None
+        inputs = []
+        for i in range(ticks):
+            if i < d:
+                inputs.append(np.array(self._sent[1 + i], dtype=float))
+            else:
+                inputs.append(held.v_at(y.t_s + i * self.dt_s) if held is not None
+                              else np.zeros(5))
+        return y.t_s + ticks * self.dt_s, inputs
+
+    def _predict(self, q: np.ndarray, inputs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """The configuration after ``inputs`` (one control period each, in the mode each moves
+        in) and the wheel speeds of the last: where and how a plan that starts after them
+        starts (q itself, and the wheel speeds asked now, when there are none)."""
+        if not inputs:
+            return q.copy(), self._omega.copy()
+        out = q.copy()
+        for v in inputs:
+            if v.any() and np.all(np.isfinite(v)):
+                nxt = np.asarray(self._kin.step(out, list(_input_mode(v)), v, self.dt_s),
+                                 dtype=float).ravel()
+                if np.all(np.isfinite(nxt)):
+                    out = nxt
+        last = inputs[-1]
+        omega = (np.asarray(self._V(out, _input_mode(last))) @ last if last.any()
+                 else np.zeros(4))
+        return out, omega if np.all(np.isfinite(omega)) else np.zeros(4)
+
+    def _motion(self, y: Estimate, q: np.ndarray,
+                goal: np.ndarray | Callable[[np.ndarray], np.ndarray],
+                columns: tuple[int, ...], mode: tuple[int, int]
+                ) -> tuple[np.ndarray, HeldMotion | None]:
         """The motion NLP's input: re-solved once per NLP step, its plan followed in between
         (the NLP is discretised at ``motion.step_s``, by default the control period), and its
         first input kept while nothing it depends on changed (a bend the alloy does not yet
-        let move: the same configuration, goal and wheel speeds give the same problem)."""
+        let move: the same configuration, goal and wheel speeds give the same problem). The
+        solve is a job on the worker's motion lane, one at a time: until its plan starts the
+        plan before it is followed (a rigid step may follow a drive plan)."""
+        context = (columns, mode)
+        kinds = (context, _DRIVE) if mode == RIGID else (context,)
         step = self.motion.options.step
-        last = self._motion_plan
-        if last is not None and last[0] == (columns, mode):
-            if y.t_s - last[1] < step - 1e-9:
-                return last[2].v
-            if (np.array_equal(last[3], q) and np.array_equal(last[4], goal)
-                    and np.array_equal(last[5], self._omega)):
-                return last[2].v
-        parts = (("position_m", "orientation_rad") if mode == RIGID else ("curvature_per_m",))
-        plan = self.motion.plan(q, goal, columns, mode, self._omega, self._goal_radius(parts))
-        self._motion_plan = ((columns, mode), y.t_s, plan, q.copy(), np.array(goal, dtype=float),
-                             self._omega.copy())
-        return plan.v
+        self._collect_motion(y)
+        held = self._held
+        solve = True
+        if held is not None and held.context == context and not self._delay_ticks:
+            assert not callable(goal)
+            if y.t_s - held.t0_s < step - 1e-9:
+                solve = False
+            elif held.same_problem(context, q, goal, self._omega):
+                self._held = replace(held, t0_s=y.t_s)  # the same problem, solved now
+                solve = False
+        if solve and self._motion_free():
+            parts = (("position_m", "orientation_rad") if mode == RIGID
+                     else ("curvature_per_m",))
+            t0, inputs = self._start(y, kinds)
+            shift = None if self._t_motion is None or not self._delay_ticks else (
+                t0 - self._t_motion)
+            self._t_motion = t0
+            job = functools.partial(self._motion_job, t0, q.copy(), inputs,
+                                    goal if callable(goal) else np.array(goal, dtype=float),
+                                    context, self._goal_radius(parts), shift)
+            self._motion_slot.submit(self._timing.worker, MOTION_LANE, y.t_s, job, "motion")
+            self._collect_motion(y)
+        return self._sample(y, kinds)
+
+    def _motion_job(self, t0_s: float, q: np.ndarray, inputs: list[np.ndarray],
+                    goal: np.ndarray | Callable[[np.ndarray], np.ndarray], context: tuple,
+                    radius: float, shift_s: float | None) -> HeldMotion:
+        """A motion NLP solve from where the robot will be at ``t0_s`` (a worker job; a goal
+        given as a function is computed from there)."""
+        columns, mode = context
+        start, omega = self._predict(q, inputs)
+        if callable(goal):
+            goal = goal(start)
+        plan = self.motion.plan(start, goal, columns, mode, omega, radius, shift_s=shift_s)
+        return HeldMotion(context, t0_s, plan, self.motion.options.step, start, goal, omega)
+
+    def _drive_job(self, t0_s: float, q: np.ndarray, inputs: list[np.ndarray],
+                   target: np.ndarray, radius: float) -> HeldMotion | None:
+        """A minimum-time drive solve from where the robot will be at ``t0_s`` (a worker
+        job); None when rejected."""
+        start, omega = self._predict(q, inputs)
+        plan = self.drive.plan(t0_s, start, target, radius, omega, self.motion.options.shift)
+        if plan is None:
+            return None
+        return HeldMotion(_DRIVE, t0_s, plan, self.motion.options.step, start, target, omega)
+
+    def _drive_input(self, y: Estimate, q: np.ndarray) -> tuple[np.ndarray, HeldMotion | None]:
+        """The rigid drive's input: the minimum-time drive re-solved whenever the motion lane
+        is free, its latest plan followed meanwhile; after a rejected drive, one step of the
+        tracking NLP."""
+        assert self._task is not None
+        target = self._task.target_q
+        kinds = (_DRIVE, (RIGID_COLUMNS, RIGID))
+        self._collect_motion(y)
+        if self._motion_free() and not self._drive_rejected:
+            radius = self._goal_radius(("position_m", "orientation_rad"))
+            t0, inputs = self._start(y, kinds)
+            job = functools.partial(self._drive_job, t0, q.copy(), inputs, target, radius)
+            self._motion_slot.submit(self._timing.worker, MOTION_LANE, y.t_s, job, "drive")
+            self._collect_motion(y)
+        if self._drive_rejected:
+            self._drive_rejected = False
+            return self._motion(y, q, np.r_[target[:3], q[3:]], RIGID_COLUMNS, RIGID)
+        return self._sample(y, kinds)
 
     def _bending(self, x: Estimate, needs_bend: tuple[bool, bool]) -> tuple[int, ...]:
         """The segments a bend now works on: one molten beside a solid one (its own LU bends it),
@@ -659,68 +855,146 @@ class MPCPlanner:
         return ()
 
     def _move(self, q: np.ndarray, y: Estimate, needs_bend: tuple[bool, bool],
-              needs_drive: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        """The input of the step and the goal of the motion (a configuration with NaN for the
+              needs_drive: bool) -> tuple[np.ndarray, np.ndarray | None, HeldMotion | None]:
+        """The input of the step, the goal of the motion (a configuration with NaN for the
         coordinates it does not aim at; None at rest), which the loop's progress watchdog
-        measures the motion by: a hybrid plan's single bend takes a curvature away from the
-        task's target."""
+        measures the motion by (a hybrid plan's single bend takes a curvature away from the
+        task's target), and the plan the input was sampled from (None at rest)."""
         assert self._task is not None
         target = self._task.target_q
         s0, s1 = y.stiffness
         if s0 == "rigid" and s1 == "rigid" and needs_drive:
             pose = np.r_[target[:3], np.nan, np.nan]
             if self.options.min_time_drive:
-                radius = self._goal_radius(("position_m", "orientation_rad"))
-                drive = self.drive.plan(y.t_s, q, target, radius, self._omega,
-                                        self.motion.options.shift)
-                if drive is not None:
-                    self._motion_plan = None
-                    return drive.v_at(0.0), pose
-            return self._motion(y, q, np.r_[target[:3], q[3:]], RIGID_COLUMNS, RIGID), pose
+                return self._with_goal(self._drive_input(y, q), pose)
+            return self._with_goal(
+                self._motion(y, q, np.r_[target[:3], q[3:]], RIGID_COLUMNS, RIGID), pose)
         self.drive.reset()
         bending = self._bending(y, needs_bend)
         if len(bending) == 2:
             goal = self._joint_target(q)
             if goal is not None:
-                return (self._motion(y, q, goal, (0, 1), (1, 1)),
-                        np.r_[np.nan, np.nan, np.nan, goal[3:]])
+                return self._with_goal(self._motion(y, q, goal, (0, 1), (1, 1)),
+                                       np.r_[np.nan, np.nan, np.nan, goal[3:]])
         elif bending:
             j = bending[0]
             mode = (1, 0) if j == 0 else (0, 1)
-            goal = q.copy()
-            lim = curvature_limit(mode, self.robot.geometry)
-            goal[3 + j] = float(np.clip(target[3 + j], -lim, lim))
-            if self._plan is not None and self._plan.hybrid == j:  # only the difference
-                mid = self._hybrid_goal(q, j)
-                if mid is not None:
-                    goal = mid
+            hybrid = self._plan is not None and self._plan.hybrid == j
+            if self._delay_ticks:  # the goal's collision check is the job's, from its start
+                v, held = self._motion(y, q, functools.partial(self._bend_goal, j, hybrid),
+                                       (j,), mode)
+                goal = held.goal if held is not None else self._bend_goal(j, False, q)
+            else:
+                goal = self._bend_goal(j, hybrid, q)
+                v, held = self._motion(y, q, goal, (j,), mode)
             aimed = np.full(5, np.nan)
             aimed[3 + j] = goal[3 + j]
-            return self._motion(y, q, goal, (j,), mode), aimed
-        self._motion_plan = None
-        return np.zeros(5), None
+            return v, aimed, held
+        self._held = self._upcoming = None
+        return np.zeros(5), None, None
 
-    def _replan(self, x: Estimate, q: np.ndarray, needs_bend: tuple[bool, bool],
-                needs_drive: bool, key: tuple) -> str:
-        """Solve the mode layer from now; the planner status of the step."""
+    def _bend_goal(self, j: int, hybrid: bool, q: np.ndarray) -> np.ndarray:
+        """Where segment j's own bend from q aims: its target curvature within the mode's
+        limit, or, for the single bend of a hybrid plan, only the curvature difference
+        (:meth:`_hybrid_goal`, when its path is free)."""
+        assert self._task is not None
+        mode = (1, 0) if j == 0 else (0, 1)
+        goal = q.copy()
+        lim = curvature_limit(mode, self.robot.geometry)
+        goal[3 + j] = float(np.clip(self._task.target_q[3 + j], -lim, lim))
+        if hybrid:
+            mid = self._hybrid_goal(q, j)
+            if mid is not None:
+                goal = mid
+        return goal
+
+    @staticmethod
+    def _with_goal(sampled: tuple[np.ndarray, HeldMotion | None], goal: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray | None, HeldMotion | None]:
+        v, held = sampled
+        return v, goal, held
+
+    def _solve_schedule(self, q: np.ndarray, needs_bend: tuple[bool, bool],
+                        needs_drive: bool) -> Schedule | None:
+        """The mode layer's solve from the estimate now (a worker job); None when it failed."""
+        try:
+            return self.scheduler.solve(self._problem(q, needs_bend, needs_drive))
+        except InputError:
+            return None
+
+    def _request_schedule(self, x: Estimate, q: np.ndarray, needs_bend: tuple[bool, bool],
+                          needs_drive: bool, key: tuple) -> None:
+        """Hand the mode layer's solve from now to the worker's modes lane."""
         self._t_attempt = x.t_s
         self._last_key = key
-        schedule = None
-        try:
-            schedule = self.scheduler.solve(self._problem(q, needs_bend, needs_drive))
-        except InputError:
-            schedule = None
+        job = functools.partial(self._solve_schedule, q.copy(), needs_bend, needs_drive)
+        self._schedule_slot.submit(self._timing.worker, MODES_LANE, x.t_s,
+                                   functools.partial(_keyed, key, job), "schedule")
+
+    def _collect_schedule(self, x: Estimate) -> str | None:
+        """Take the schedule solve in flight once it is ready (its timeline starts at the
+        estimate it was solved from); the planner status of its outcome, None when none was
+        ready."""
+        job = self._schedule_slot.collect(x.t_s)
+        if job is None:
+            return None
+        t_solved = job.record.submitted_s
+        self._collected_s = t_solved
+        key, schedule = job.result()
         if schedule is not None:
-            self._plan, self._t_plan = schedule, x.t_s
-            self.schedules.append((x.t_s, schedule))
+            self._plan, self._t_plan, self._plan_key = schedule, t_solved, key
+            self.schedules.append((t_solved, schedule))
             self._failing_since = None
             return "mpc"
         if self._failing_since is None:
-            self._failing_since = x.t_s
+            self._failing_since = t_solved
         if x.t_s - self._failing_since >= self.options.stuck_after_s:
             self._plan = None  # no schedule for this long: the state has no plan of the mode
             return "greedy"    # layer's (e.g. both molten with no Case-3 bend to do): fall back
         return "shifted" if self._plan is not None else "greedy"
+
+    def _mode_layer(self, x: Estimate, q: np.ndarray, needs_bend: tuple[bool, bool],
+                    needs_drive: bool, key: tuple, due: bool) -> str:
+        """Collect a schedule that is ready, ask for a new one when due (and none is in
+        flight); the planner status of the step."""
+        arrived = self._collect_schedule(x)
+        if due and self._schedule_slot.free:
+            self._request_schedule(x, q, needs_bend, needs_drive, key)
+            now = self._collect_schedule(x)  # at once with free compute
+            arrived = now if now is not None else arrived
+        if arrived is not None:
+            return arrived
+        if self._plan is not None:
+            return "mpc"
+        return ("waiting" if not self._schedule_slot.free and self._failing_since is None
+                else "greedy")
+
+    def _keep_heat(self, x: Estimate, q: np.ndarray, heater: list[int],
+                   needs_bend: tuple[bool, bool], needs_drive: bool, key: tuple,
+                   status: str) -> tuple[list[int], str]:
+        """A heater the plan would switch off while its segment still needs bending (the plan's
+        timeline ran ahead of the robot): plan afresh from now before switching it off, and
+        keep it on until that plan is in (heaters changed in place); the step's status."""
+        cut = [j for j in (0, 1) if self._heater[j] and not heater[j] and needs_bend[j]]
+        if not cut:
+            self._cut_seen_s = None
+            return heater, status
+        if self._cut_seen_s is None:
+            self._cut_seen_s = x.t_s
+        if self._collected_s < self._cut_seen_s and self._schedule_slot.free:
+            self._request_schedule(x, q, needs_bend, needs_drive, key)
+            got = self._collect_schedule(x)  # at once with free compute
+            if got is not None:
+                status = got
+                if status == "greedy":
+                    return heater, status
+                heater = self._heaters(x, q, needs_bend, needs_drive)
+        if self._collected_s < self._cut_seen_s:  # the new plan is on its way
+            for j in cut:
+                heater[j] = 1
+        else:
+            self._cut_seen_s = None
+        return heater, status
 
     def _heaters(self, x: Estimate, q: np.ndarray, needs_bend: tuple[bool, bool],
                  needs_drive: bool) -> list[int]:
@@ -848,26 +1122,30 @@ class MPCPlanner:
         key = (x.stiffness, needs_bend, needs_drive)
         due = (self._last_key is None or key != self._last_key
                or x.t_s - self._t_attempt >= self.options.replan_period_s)
-        status = self._replan(x, q, needs_bend, needs_drive, key) if due else (
-            "mpc" if self._plan is not None else "greedy")
-        if status != "greedy":
+        status = self._mode_layer(x, q, needs_bend, needs_drive, key, due)
+        if status not in ("greedy", "waiting"):
             heater = self._heaters(x, q, needs_bend, needs_drive)
-            # a heater would go off while its segment still needs bending (the plan's timeline
-            # ran ahead of the robot): plan afresh from now before switching it off
-            if not due and any(self._heater[j] and not heater[j] and needs_bend[j]
-                               for j in (0, 1)):
-                status = self._replan(x, q, needs_bend, needs_drive, key)
-                if status != "greedy":
-                    heater = self._heaters(x, q, needs_bend, needs_drive)
+            heater, status = self._keep_heat(x, q, heater, needs_bend, needs_drive, key, status)
+            if not self._schedule_slot.free and key != self._plan_key:
+                # the state changed since the plan in force and its new plan is on its way:
+                # the old plan's heater timing is not this state's, so no heater switches
+                heater = list(self._heater)
+                self._hold_heaters = True
         if status == "greedy":
             u = self._greedy.make_step(x)
             self._heater = (int(u.sigma[0]), int(u.sigma[1]))
             self._warm = (False, False)
             self._v_sent, self._q_prev = np.zeros(5), q  # its bends end by greedy's own rule
+            self._sent.append(np.zeros(5))
             return Command(u.sigma, u.v, u.status, {"planner_status": "greedy"})
-        self._warm = self._keep_warm(x, q, heater, needs_bend, needs_drive)
-        self._heater = (heater[0], heater[1])
-        v, goal = self._move(q, x, needs_bend, needs_drive)
+        if status == "waiting":  # at rest, the heaters as they are, until the first schedule
+            v, goal, held = np.zeros(5), None, None
+        else:
+            if not self._hold_heaters:
+                self._warm = self._keep_warm(x, q, heater, needs_bend, needs_drive)
+            self._hold_heaters = False
+            self._heater = (heater[0], heater[1])
+            v, goal, held = self._move(q, x, needs_bend, needs_drive)
         if not np.all(np.isfinite(v)):
             v = np.zeros(5)
         # the wheel speeds this asks for (what the motors will be turning at the next step)
@@ -877,7 +1155,16 @@ class MPCPlanner:
         else:  # at rest (most steps: the segments heat or cool)
             self._omega = np.zeros(4)
         self._v_sent, self._q_prev = v, q
+        self._sent.append(v)
         info: dict = {"planner_status": status}
         if goal is not None:
             info[MOTION_GOAL] = goal
-        return Command(self._heater, v, info=info, warm=self._warm)
+        fallback = None
+        if held is not None:
+            t_act = x.t_s + self._timing.command_delay_s
+            info["plan_age_s"] = held.age_s(t_act)
+            if self._delay_ticks:  # a tick without a fresh command: the plan's next input
+                v_next = held.v_at(t_act + self.dt_s)
+                fallback = Command(self._heater, v_next if np.all(np.isfinite(v_next))
+                                   else np.zeros(5), info=dict(info), warm=self._warm)
+        return Command(self._heater, v, info=info, warm=self._warm, fallback=fallback)
