@@ -18,7 +18,8 @@ from twosr_mpc.errors import InputError
 from twosr_mpc.loop.result import SUMMARY_KEYS, RunResult
 
 #: The columns that time the run (they differ from one run of the same task to the next).
-TIMED = ("wall_s", "compute_p50_s", "compute_p95_s", "compute_max_s", "compute_p999_s")
+TIMED = ("wall_s", "compute_p50_s", "compute_p95_s", "compute_max_s", "compute_p999_s",
+         "plan_age_p50_s", "plan_age_max_s", "modes_latency_max_s", "motion_latency_max_s")
 
 TINY_SUITE = """\
 name = "tiny"
@@ -69,8 +70,10 @@ def test_cli_bench_end_to_end_then_resumes(cli, tmp_path, suite_file, monkeypatc
     assert len(table) == 1 + 6 and all(len(line) == len(COLUMNS) for line in table)
     summary = (out / "summary.md").read_text()
     assert summary.count("\n| greedy |") == 1 and summary.count("\n| mpc |") == 1
-    assert "| greedy | exact | 0 | 2 | 100% |" in summary
-    assert "| greedy-weighted | exact | 0 | 2 | 100% |" in summary
+    # the bench charges compute in simulated time by default (--no-realtime: free compute)
+    assert all(r["realtime"] and "|realtime|" in r["key"] for r in rows)
+    assert "| greedy | exact, realtime | 0 | 2 | 100% |" in summary
+    assert "| greedy-weighted | exact, realtime | 0 | 2 | 100% |" in summary
     assert "| all | faster greedy | 2 |" in summary  # the MPC against each baseline
     assert summary in stdout  # the table is printed at the end
     assert "[6/6] " in err and ": reached " in err  # progress lines on stderr
@@ -345,7 +348,8 @@ def test_cli_bench_on_a_dask_scheduler(cli, tmp_path, dask_cluster, local_rows):
     suite, _, local = local_rows
     out = tmp_path / "out"
     code, stdout, err = cli("bench", "--suite", str(suite), "--planners", "greedy",
-                            "--dask", dask_cluster.scheduler_address, "--out", str(out))
+                            "--no-realtime", "--dask", dask_cluster.scheduler_address,
+                            "--out", str(out))
     assert code == 0, err
     assert untimed(sorted(jsonl_rows(out / "runs.jsonl"), key=lambda r: r["key"])) == untimed(
         sorted(local, key=lambda r: r["key"]))

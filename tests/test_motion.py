@@ -361,3 +361,32 @@ def test_plan_arrays_are_read_only(robot):
                                                       (2, 3, 4), RIGID)
     with pytest.raises(ValueError, match="read-only"):
         plan.v[0] = 1.0
+
+
+@pytest.mark.parametrize(("sigma", "columns", "delta"), [
+    (RIGID, (2, 3, 4), [0.03, 0.0, 0.3, 0.0, 0.0]),
+    ((1, 0), (0,), [0.0, 0.0, 0.0, 30.0, 0.0]),
+    ((1, 1), (0, 1), [0.0, 0.0, 0.0, 5.0, 5.0]),
+])
+def test_a_step_toward_the_goal_is_the_fallback_plans_first_input_without_a_solve(
+        robot, sigma, columns, delta):
+    """``step_toward`` (a control step's interim input while its first plan is solved) is the
+    fall-back plan's first input, and calls no solver."""
+    calls = []
+    planner = MotionPlanner(robot, options=OPTIONS,
+                            solver_wrapper=lambda s, a: calls.append(s) or call_solver(s, a))
+    goal = START + np.asarray(delta)
+    v = planner.step_toward(START, goal, columns, sigma)
+    assert calls == []
+    others = [j for j in range(5) if j not in columns]
+    assert np.all(np.isfinite(v)) and np.all(v[others] == 0.0) and v[list(columns)].any()
+    assert wheel_peak(START, sigma, v, robot) <= (
+        OPTIONS.speed_margin * robot.motors.max_wheel_speed_rad_s * (1 + WHEEL_SLACK))
+    wrapper = Switchable()
+    wrapper.mode = "raise"
+    failing = MotionPlanner(robot, options=OPTIONS, solver_wrapper=wrapper)
+    fallback = failing.plan(START, goal, columns, sigma)
+    assert fallback.status == "fallback"
+    np.testing.assert_allclose(v, fallback.v, rtol=0, atol=1e-12)
+    with pytest.raises(InputError, match="q_goal"):
+        planner.step_toward(START, [np.nan] * 5, columns, sigma)

@@ -111,7 +111,7 @@ def test_solves_longer_than_the_period_miss_no_deadline(runs):
     assert lanes["motion"]["latency_p50_s"] >= MOTION_COST_S - TIME_TOL_S
     # the plans followed were as old as the solves took, not older than a few of them
     assert timed.compute.plan_age_max_s <= 4 * (MOTION_COST_S + 0.02)
-    # the first schedule took 15 ticks: the MPC waited at rest, heaters off
+    # the first schedule took 15 ticks: the MPC waited with the heaters off (the drive went on)
     assert 10 <= timed.planner_status["waiting"] <= 20
     setpoint = timed.telemetry["setpoint_c"]
     changed = np.any(setpoint != setpoint[0], axis=1)

@@ -200,9 +200,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--sensors", default=SENSOR_PROFILES[0], choices=SENSOR_PROFILES,
                    help="what measures the configuration: ideal (default) or paper, the "
                         "camera (its noise seeded with each run's seed)")
-    b.add_argument("--realtime", action="store_true",
-                   help="charge each controller step's compute in simulated time (as solve "
-                        "--realtime)")
+    b.add_argument("--realtime", action=argparse.BooleanOptionalAction, default=True,
+                   help="charge each control step's compute in simulated time, as solve "
+                        "--realtime does (the default); --no-realtime: free compute, each "
+                        "command applied at once")
     b.add_argument("--variations", type=int, default=0, metavar="N",
                    help="also run every task on N true robots sampled from the robot file's "
                         "[variation] table (seeds 0 .. N-1; default 0: the robot file's own)")

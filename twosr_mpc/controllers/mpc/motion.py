@@ -567,6 +567,30 @@ class MotionPlanner:
                            "plan_time_s": time.perf_counter() - t_call}
         return plan
 
+    def step_toward(self, q: np.ndarray, q_goal: np.ndarray, columns: tuple[int, ...],
+                    sigma: tuple[int, int]) -> np.ndarray:
+        """One proportional step from q towards q_goal with the inputs ``columns`` in mode
+        sigma, within the wheel and curvature limits: the ``"fallback"`` plan's first input,
+        without a solve (a bounded amount of work, for a control step that has no plan yet).
+
+        Parameters
+        ----------
+        q, q_goal : array_like, shape (5,)
+        columns : tuple of int
+        sigma : tuple of int
+            As in :meth:`plan`.
+
+        Returns
+        -------
+        ndarray, shape (5,)
+            Never non-finite; exactly 0 outside the columns.
+        """
+        q0 = as_q(q, what="q")
+        goal = as_q(q_goal, what="q_goal")
+        sig = as_sigma(sigma)
+        nlp = self._nlp((sig, self._check_columns(columns, sig)))
+        return self._limit(nlp, q0, self._proportional(nlp, q0, goal))
+
     # -- internals --------------------------------------------------------------------------
 
     def _check_columns(self, columns: Iterable[int], sigma: tuple[int, int]) -> tuple[int, ...]:

@@ -48,10 +48,13 @@ some ticks later and every command acts a tick after its estimate
 * the step follows the latest motion plan, sampled at the time its command will act; a motion
   job plans from where the robot will be when its plan starts (the estimate moved on by the
   commands already sent and the held plan's, over the last job's latency and the command
-  delay), and its plan takes over at that start;
+  delay), and its plan takes over at that start; until a motion's first plan is in, the step
+  takes the proportional step towards its goal
+  (:meth:`~twosr_mpc.controllers.mpc.motion.MotionPlanner.step_toward`, no solve);
 * a new schedule takes over when it arrives; while one asked for by a changed state is on its
   way, the heaters keep their requests (the old plan's timing is not the new state's);
-* the step waits at rest, heaters off (``"waiting"``), for the task's first schedule;
+* until the task's first schedule arrives (``"waiting"``) the heaters stay off, while the motion
+  layer already drives (its lane is another);
 * a bend's coast counts the command delay, and the command's ``fallback`` (a tick without a
   fresh command) is the held plan's next input.
 
@@ -104,7 +107,8 @@ __all__ = ["MPCOptions", "MPCPlanner", "PLANNER_STATUSES"]
 
 #: Values of ``Command.info["planner_status"]``: acting on a schedule of the mode layer (the
 #: latest, or the previous one shifted to now when the latest solve failed), the greedy
-#: fall-back, or waiting at rest for the first schedule of the task (its solve in flight).
+#: fall-back, or waiting for the first schedule of the task (its solve in flight: the heaters
+#: stay off, the motion layer already drives).
 PLANNER_STATUSES = ("mpc", "shifted", "greedy", "waiting")
 
 #: The context of a minimum-time drive plan (:class:`~twosr_mpc.controllers.mpc.jobs.HeldMotion`).
@@ -701,16 +705,21 @@ class MPCPlanner:
         else:
             self._upcoming = held
 
-    def _sample(self, y: Estimate, kinds: tuple[tuple, ...]
+    def _sample(self, y: Estimate, kinds: tuple[tuple, ...],
+                interim: Callable[[np.ndarray], np.ndarray] | None = None
                 ) -> tuple[np.ndarray, HeldMotion | None]:
         """The held plan's input when the command will act (the estimate's time plus the
-        command delay), if the plan is of one of the contexts ``kinds``; else rest. A plan that
-        arrived before its start takes over at its start."""
+        command delay), if the plan is of one of the contexts ``kinds``; else, while the first
+        plan of the motion is being solved (compute charged), the ``interim`` rule's step from
+        the estimate (the proportional step towards the goal), or rest. A plan that arrived
+        before its start takes over at its start."""
         t_act = y.t_s + self._timing.command_delay_s
         if self._upcoming is not None and self._upcoming.t0_s <= t_act + 1e-9:
             self._held, self._upcoming = self._upcoming, None
         held = self._held
         if held is None or held.context not in kinds:
+            if interim is not None and self._delay_ticks:
+                return interim(np.asarray(y.q, dtype=float)), None
             return np.zeros(5), None
         return held.v_at(t_act), held
 
@@ -718,40 +727,47 @@ class MPCPlanner:
         """Whether a motion solve may be submitted: none in flight and none waiting to start."""
         return self._motion_slot.free and self._upcoming is None
 
-    def _start(self, y: Estimate, kinds: tuple[tuple, ...]) -> tuple[float, list[np.ndarray]]:
+    def _start(self, y: Estimate, kinds: tuple[tuple, ...]
+               ) -> tuple[float, list[np.ndarray | None]]:
         """When a motion plan submitted now starts to act, and the inputs that act on the robot
         until then (from which the job predicts where it starts): with free compute now and
         none; with compute charged, the commands already sent, then the held plan's, until
         the plan is ready (as long as the last motion job took) and its first command acts
-        (the command delay)."""
+        (the command delay); None where no plan of the motion is held (the interim rule's
+        step acts then)."""
         d = self._delay_ticks
         if not d:
             return y.t_s, []
         ticks = d + self._motion_latency_ticks
         held = self._held if self._held is not None and self._held.context in kinds else None
-        inputs = []
+        inputs: list[np.ndarray | None] = []
         for i in range(ticks):
             if i < d:
                 inputs.append(np.array(self._sent[1 + i], dtype=float))
             else:
-                inputs.append(held.v_at(y.t_s + i * self.dt_s) if held is not None
-                              else np.zeros(5))
+                inputs.append(held.v_at(y.t_s + i * self.dt_s) if held is not None else None)
         return y.t_s + ticks * self.dt_s, inputs
 
-    def _predict(self, q: np.ndarray, inputs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    def _predict(self, q: np.ndarray, inputs: list[np.ndarray | None],
+                 interim: Callable[[np.ndarray], np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """The configuration after ``inputs`` (one control period each, in the mode each moves
-        in) and the wheel speeds of the last: where and how a plan that starts after them
-        starts (q itself, and the wheel speeds asked now, when there are none)."""
+        in; None: the ``interim`` rule's step from there, or rest) and the wheel speeds of the
+        last: where and how a plan that starts after them starts (q itself, and the wheel
+        speeds asked now, when there are none)."""
         if not inputs:
             return q.copy(), self._omega.copy()
         out = q.copy()
-        for v in inputs:
+        last = np.zeros(5)
+        for given in inputs:
+            v = given if given is not None else (
+                interim(out) if interim is not None else np.zeros(5))
+            last = v
             if v.any() and np.all(np.isfinite(v)):
                 nxt = np.asarray(self._kin.step(out, list(_input_mode(v)), v, self.dt_s),
                                  dtype=float).ravel()
                 if np.all(np.isfinite(nxt)):
                     out = nxt
-        last = inputs[-1]
         omega = (np.asarray(self._V(out, _input_mode(last))) @ last if last.any()
                  else np.zeros(4))
         return out, omega if np.all(np.isfinite(omega)) else np.zeros(4)
@@ -769,6 +785,8 @@ class MPCPlanner:
         context = (columns, mode)
         kinds = (context, _DRIVE) if mode == RIGID else (context,)
         step = self.motion.options.step
+        interim = None if callable(goal) else functools.partial(
+            self._toward, np.array(goal, dtype=float), columns, mode)
         self._collect_motion(y)
         held = self._held
         solve = True
@@ -788,28 +806,35 @@ class MPCPlanner:
             self._t_motion = t0
             job = functools.partial(self._motion_job, t0, q.copy(), inputs,
                                     goal if callable(goal) else np.array(goal, dtype=float),
-                                    context, self._goal_radius(parts), shift)
+                                    context, self._goal_radius(parts), shift, interim)
             self._motion_slot.submit(self._timing.worker, MOTION_LANE, y.t_s, job, "motion")
             self._collect_motion(y)
-        return self._sample(y, kinds)
+        return self._sample(y, kinds, interim)
 
-    def _motion_job(self, t0_s: float, q: np.ndarray, inputs: list[np.ndarray],
+    def _toward(self, goal: np.ndarray, columns: tuple[int, ...], mode: tuple[int, int],
+                q: np.ndarray) -> np.ndarray:
+        """The interim rule of a motion with no plan yet: the proportional step from q towards
+        the goal (its curvatures kept for a rigid drive)."""
+        return self.motion.step_toward(q, goal, columns, mode)
+
+    def _motion_job(self, t0_s: float, q: np.ndarray, inputs: list[np.ndarray | None],
                     goal: np.ndarray | Callable[[np.ndarray], np.ndarray], context: tuple,
-                    radius: float, shift_s: float | None) -> HeldMotion:
+                    radius: float, shift_s: float | None,
+                    interim: Callable[[np.ndarray], np.ndarray] | None) -> HeldMotion:
         """A motion NLP solve from where the robot will be at ``t0_s`` (a worker job; a goal
         given as a function is computed from there)."""
         columns, mode = context
-        start, omega = self._predict(q, inputs)
+        start, omega = self._predict(q, inputs, interim)
         if callable(goal):
             goal = goal(start)
         plan = self.motion.plan(start, goal, columns, mode, omega, radius, shift_s=shift_s)
         return HeldMotion(context, t0_s, plan, self.motion.options.step, start, goal, omega)
 
-    def _drive_job(self, t0_s: float, q: np.ndarray, inputs: list[np.ndarray],
+    def _drive_job(self, t0_s: float, q: np.ndarray, inputs: list[np.ndarray | None],
                    target: np.ndarray, radius: float) -> HeldMotion | None:
         """A minimum-time drive solve from where the robot will be at ``t0_s`` (a worker
         job); None when rejected."""
-        start, omega = self._predict(q, inputs)
+        start, omega = self._predict(q, inputs, self._drive_interim)
         plan = self.drive.plan(t0_s, start, target, radius, omega, self.motion.options.shift)
         if plan is None:
             return None
@@ -832,7 +857,14 @@ class MPCPlanner:
         if self._drive_rejected:
             self._drive_rejected = False
             return self._motion(y, q, np.r_[target[:3], q[3:]], RIGID_COLUMNS, RIGID)
-        return self._sample(y, kinds)
+        return self._sample(y, kinds, self._drive_interim)
+
+    def _drive_interim(self, q: np.ndarray) -> np.ndarray:
+        """The interim rule of a drive with no plan yet: the proportional rigid step from q
+        towards the target pose."""
+        assert self._task is not None
+        return self.motion.step_toward(q, np.r_[self._task.target_q[:3], q[3:]], RIGID_COLUMNS,
+                                       RIGID)
 
     def _bending(self, x: Estimate, needs_bend: tuple[bool, bool]) -> tuple[int, ...]:
         """The segments a bend now works on: one molten beside a solid one (its own LU bends it),
@@ -1138,14 +1170,12 @@ class MPCPlanner:
             self._v_sent, self._q_prev = np.zeros(5), q  # its bends end by greedy's own rule
             self._sent.append(np.zeros(5))
             return Command(u.sigma, u.v, u.status, {"planner_status": "greedy"})
-        if status == "waiting":  # at rest, the heaters as they are, until the first schedule
-            v, goal, held = np.zeros(5), None, None
-        else:
+        if status != "waiting":  # until the first schedule the heaters stay as they are
             if not self._hold_heaters:
                 self._warm = self._keep_warm(x, q, heater, needs_bend, needs_drive)
             self._hold_heaters = False
             self._heater = (heater[0], heater[1])
-            v, goal, held = self._move(q, x, needs_bend, needs_drive)
+        v, goal, held = self._move(q, x, needs_bend, needs_drive)
         if not np.all(np.isfinite(v)):
             v = np.zeros(5)
         # the wheel speeds this asks for (what the motors will be turning at the next step)
