@@ -23,7 +23,6 @@ kinds of run have their own keys). It then reports per kind of task
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from twosr_mpc.analysis.bench import RUNS_JSONL, BenchRun, read_rows, run_bench_jobs
@@ -54,8 +53,8 @@ def main() -> None:
     planners = [p.strip() for p in args.planners.split(",") if p.strip()]
     unknown = [p for p in planners if p not in PLANNERS]
     if unknown or not planners:
-        sys.exit(f"error: unknown planner(s) {', '.join(unknown) or '(none)'}; "
-                 f"known: {', '.join(PLANNERS)}")
+        parser.error(f"unknown planner(s) {', '.join(unknown) or '(none)'}; "
+                     f"known: {', '.join(PLANNERS)}")  # one line, exit code 2
     out = Path(args.out)
     run_bench_jobs(runs(planners, args.only), args.jobs, out, None)
     rows = read_rows(out / RUNS_JSONL).values()
