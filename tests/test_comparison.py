@@ -107,9 +107,27 @@ def test_runs_under_the_camera_pair_only_with_runs_under_the_camera():
             {**row("paper-a", "greedy", 310.0), "sensors": "paper"}]
     pairs = pair_runs(rows)
     assert len(pairs) == 2  # rows without the column are the ideal sensors'
-    by_sensors = {key[-1]: group for key, group in pairs.items()}
+    by_sensors = {key[6]: group for key, group in pairs.items()}
     assert by_sensors["ideal"]["mpc"]["task_time_s"] == 150.0
     assert by_sensors["paper"]["greedy"]["task_time_s"] == 310.0
+
+
+def test_runs_with_compute_charged_pair_only_with_runs_with_compute_charged():
+    """A realtime MPC run is compared with realtime greedy runs, never with free ones (a
+    sweep may hold both, as the realtime benchmark's does)."""
+    from twosr_mpc.analysis.comparison import pair_runs
+
+    rows = [row("paper-a", "greedy", 300.0), row("paper-a", "mpc", 150.0),
+            {**row("paper-a", "mpc", 151.0), "realtime": True},
+            {**row("paper-a", "greedy", 300.5), "realtime": True}]
+    pairs = pair_runs(rows)
+    assert len(pairs) == 2  # rows without the column had free compute
+    by_compute = {key[-1]: group for key, group in pairs.items()}
+    assert by_compute[False]["mpc"]["task_time_s"] == 150.0
+    assert by_compute[True]["mpc"]["task_time_s"] == 151.0
+    assert by_compute[True]["greedy"]["task_time_s"] == 300.5
+    table = comparison_table(rows)
+    assert table.count("| all | faster greedy | 2 |") == 1  # two pairs, none mixed
 
 
 def test_the_key_of_a_run_keeps_its_old_form_with_the_ideal_sensors(robot):

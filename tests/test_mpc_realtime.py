@@ -120,6 +120,16 @@ def test_solves_longer_than_the_period_miss_no_deadline(runs):
 
 
 @pytest.mark.closed_loop
+def test_the_drive_starts_before_its_first_plan_and_its_first_schedule(runs):
+    """While the first schedule (15 ticks) and the first drive plan (3 ticks) are solved, the
+    drive already moves, by the proportional step towards the target: the first command, which
+    acts from tick 1, drives; only tick 0 (before any command arrived) rests."""
+    _, timed, _ = runs
+    assert not timed.v[0].any()
+    assert np.all(timed.v[1:3, :2] == 0.0) and np.all(np.any(timed.v[1:3, 2:] != 0.0, axis=1))
+
+
+@pytest.mark.closed_loop
 def test_slow_solves_cost_little_task_time(runs):
     free, timed, _ = runs
     assert free.success and timed.success

@@ -33,19 +33,21 @@ BASELINES = (FASTER_GREEDY, *GREEDY_PLANNERS)
 #: Slack (s) below which the MPC counts as no slower than the baseline (floating point).
 SLOWER_SLACK_S = 1e-6
 
-Key = tuple[str, Any, str, float, Any, bool, str]
+Key = tuple[str, Any, str, float, Any, bool, str, bool]
 
 
 def _key(row: Mapping[str, Any]) -> Key:
     """A run's pairing key: task, seed, model, slip, true robot (variation), whether the
-    controller had the true robot (oracle) and the sensors (rows of earlier sweeps: ideal)."""
+    controller had the true robot (oracle), the sensors (rows of earlier sweeps: ideal) and
+    whether compute was charged (earlier sweeps: free)."""
     return (row["task"], row["seed"], row.get("model", ""), row.get("slip", 0.0),
             row.get("variation"), bool(row.get("oracle", False)),
-            str(row.get("sensors") or "ideal"))
+            str(row.get("sensors") or "ideal"), bool(row.get("realtime", False)))
 
 
 def pair_runs(rows: Iterable[Mapping[str, Any]]) -> dict[Key, dict[str, Mapping[str, Any]]]:
-    """The rows by (task, seed, model, slip, variation, oracle, sensors), then by planner."""
+    """The rows by (task, seed, model, slip, variation, oracle, sensors, realtime), then by
+    planner."""
     pairs: dict[Key, dict[str, Mapping[str, Any]]] = {}
     for r in rows:
         pairs.setdefault(_key(r), {})[r["planner"]] = r
