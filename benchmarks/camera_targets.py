@@ -3,11 +3,12 @@
 Usage::
 
     python benchmarks/camera_targets.py --seeds 5 -j 2 --out camera
-    python benchmarks/camera_targets.py --seeds 5 --slip 0.1 -j 2 --out camera
+    python benchmarks/camera_targets.py --seeds 5 --slip 0.1 --planners mpc,greedy -j 2 --out camera
 
 The paper's five tasks and the first ``--uniform`` tasks of the uniform suite (all 60 by
 default) run with ``--sensors paper`` for seeds 0 … N − 1 (each seed its own camera noise,
-dropped frames and thermistor noise): the MPC and both greedy baselines. The MPC also runs
+dropped frames and thermistor noise): the MPC and both greedy baselines (``--planners`` names
+fewer, e.g. ``mpc,greedy`` for the sweep with slip). The MPC also runs
 with the ideal sensors on the same tasks, seeds and slip, for its time without the camera.
 The sweep is a ``twosr-mpc bench`` sweep (resumable: ``OUT/runs.jsonl``; both slips may share
 one directory). It then reports, per kind of task and per slip
@@ -33,15 +34,16 @@ from twosr_mpc.config.suites import default_suites
 PLANNERS = ("mpc", "greedy", "greedy-weighted")
 
 
-def runs(n_seeds: int, n_uniform: int, slip: float) -> list[BenchRun]:
-    """The sweep's runs."""
+def runs(n_seeds: int, n_uniform: int, slip: float,
+         planners: tuple[str, ...] = PLANNERS) -> list[BenchRun]:
+    """The sweep's runs: ``planners`` under the camera, and the MPC with the ideal sensors."""
     robot = load_robot()
     suites = {s.name: s for s in default_suites(robot)}
     tasks = list(suites["paper"].tasks) + list(suites["uniform"].tasks)[:n_uniform]
     out = []
     for seed in range(n_seeds):
         for task in tasks:
-            out += [BenchRun(task, p, seed=seed, slip=slip, sensors="paper") for p in PLANNERS]
+            out += [BenchRun(task, p, seed=seed, slip=slip, sensors="paper") for p in planners]
             out.append(BenchRun(task, "mpc", seed=seed, slip=slip))
     return out
 
@@ -53,10 +55,19 @@ def main() -> None:
                         help="uniform tasks besides the paper's five (default 60, all)")
     parser.add_argument("--slip", type=float, default=0.0,
                         help="relative wheel slip (standard deviation, default 0)")
+    parser.add_argument("--planners", default=",".join(PLANNERS),
+                        help=f"comma-separated planners run under the camera (default "
+                             f"{','.join(PLANNERS)}; the MPC always runs with the ideal sensors "
+                             f"too)")
     parser.add_argument("-j", "--jobs", type=int, default=2)
     parser.add_argument("--out", default="camera")
     args = parser.parse_args()
-    todo = runs(args.seeds, args.uniform, args.slip)
+    planners = tuple(p.strip() for p in args.planners.split(",") if p.strip())
+    unknown = [p for p in planners if p not in PLANNERS]
+    if unknown or not planners:
+        parser.error(f"unknown planner(s) {', '.join(unknown) or '(none)'}; "
+                     f"known: {', '.join(PLANNERS)}")  # one line, exit code 2
+    todo = runs(args.seeds, args.uniform, args.slip, planners)
     out = Path(args.out)
     run_bench_jobs(todo, args.jobs, out, None)
     text = sensing_table(read_rows(out / RUNS_JSONL).values()) + "\n"
