@@ -134,3 +134,20 @@ def test_slow_solves_cost_little_task_time(runs):
     free, timed, _ = runs
     assert free.success and timed.success
     assert timed.task_time_s <= free.task_time_s * (1 + TIME_REL_TOL)
+
+
+@pytest.mark.closed_loop
+@pytest.mark.parametrize("realtime", [False, True])
+def test_a_solve_that_raises_is_a_failed_solve_not_a_crash(robot, realtime):
+    """A worker job that raises (here every minimum-time drive) is recorded and handled as a
+    failed solve: the drive falls back to the tracking NLP and the task is still reached."""
+    planner = MPCPlanner(robot)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("drive solver exploded")
+    planner.drive.plan = broken  # type: ignore[method-assign]
+    task = Task.from_arrays("drive", [0.25, 0.25, 0.0, 0.0, 0.0], [0.27, 0.25, 0.1, 0.0, 0.0],
+                            robot)
+    res = run(planner, task, ThermalPlant(robot), max_time_s=20.0, realtime=realtime)
+    assert res.success, res.status
+    assert planner.job_errors and all("drive solver exploded" in e for e in planner.job_errors)

@@ -38,7 +38,7 @@ from twosr_mpc.errors import InputError
 from twosr_mpc.model.bound import BoundFunction
 from twosr_mpc.model.camera import CameraFrame, marker_poses_sym
 from twosr_mpc.model.kinematics import check_model, jacobian_sym, rk4_step
-from twosr_mpc.model.modes import as_sigma, input_columns
+from twosr_mpc.model.modes import MODES, as_sigma, input_columns
 from twosr_mpc.model.wheels import configuration_matrix_sym
 
 __all__ = ["ConfigurationEKF", "ConfigurationEKFOptions"]
@@ -164,7 +164,10 @@ class ConfigurationEKF:
         else:
             self._p0 = np.diag(np.square(np.asarray(opt.initial_sigma, dtype=float)))
         self._markers = BoundFunction(_marker_function(robot))
-        self._motion: dict[tuple[int, int], BoundFunction] = {}
+        # every mode's odometry built now (once per process), not in the control step that
+        # first moves in it (100-300 ms each)
+        self._motion: dict[tuple[int, int], BoundFunction] = {
+            mode: BoundFunction(_motion_function(robot, self.model, mode)) for mode in MODES}
         self._history: list[_Step] = []
         self.stale_frames = 0
         self.frames_used = 0

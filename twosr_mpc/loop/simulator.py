@@ -154,8 +154,9 @@ def run(controller: Controller, task: Task, plant: Plant,
     (:class:`~twosr_mpc.loop.result.ComputeStats`).
 
     The compute of a step is the estimator's update that made its estimate and the
-    controller's step, both timed by ``clock``. A controller with a ``bind(timing)`` method is
-    given a :class:`~twosr_mpc.loop.interfaces.Timing` before the task: the delay of its
+    controller's step, both timed by ``clock`` (the resets are the task's set-up, not
+    charged). A controller with a ``bind(timing)`` method is given a
+    :class:`~twosr_mpc.loop.interfaces.Timing` before the task: the delay of its
     commands (one control period with ``realtime``, else 0) and the worker its long
     computations run on (:mod:`twosr_mpc.loop.worker`: a
     :class:`~twosr_mpc.loop.worker.SimulatedWorker` with ``realtime``, whose jobs' time is not
@@ -180,9 +181,8 @@ def run(controller: Controller, task: Task, plant: Plant,
     y = plant.reset(task.start_q)
     if estimator is None:
         estimator = default_estimator(controller.robot, y)
-    t0 = clock()
-    x = estimator.reset(task, y)
-    estimate_s = clock() - t0  # the estimator's share of the next step's compute
+    x = estimator.reset(task, y)  # set-up, as the controller's reset: not charged
+    estimate_s = 0.0  # the estimator's share of the next step's compute
     truth = plant.stiffness  # the plant's, for the success check and the record only
     ts, qs, stiff = [y.t_s], [plant.q.copy()], [truth]
     est_errors = [_estimation_error(x.q, plant.q)]

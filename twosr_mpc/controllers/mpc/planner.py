@@ -317,6 +317,8 @@ class MPCPlanner:
         self._q_prev: np.ndarray | None = None
         self._greedy.reset(task)
         self.schedules: list[tuple[float, Schedule]] = []
+        #: the worker jobs that raised in this task (each a failed solve), described
+        self.job_errors: list[str] = []
 
     # -- helpers -------------------------------------------------------------------------------
 
@@ -699,7 +701,13 @@ class MPCPlanner:
             return
         rec = job.record
         self._motion_latency_ticks = max(1, round((rec.ready_s - rec.submitted_s) / self.dt_s))
-        held = job.result()
+        try:
+            held = job.result()
+        except Exception as exc:  # a job that raised is a failed solve: no new plan (a drive
+            self.job_errors.append(f"{rec.name} at {rec.submitted_s:.2f} s: "  # falls back
+                                   f"{type(exc).__name__}: {exc}")  # to the tracking NLP)
+            self._drive_rejected = rec.name == "drive"
+            return
         if held is None:
             self._drive_rejected = True
         else:
@@ -801,8 +809,8 @@ class MPCPlanner:
             parts = (("position_m", "orientation_rad") if mode == RIGID
                      else ("curvature_per_m",))
             t0, inputs = self._start(y, kinds)
-            shift = None if self._t_motion is None or not self._delay_ticks else (
-                t0 - self._t_motion)
+            shift = None if self._t_motion is None or not self._delay_ticks else max(
+                0.0, t0 - self._t_motion)  # a shorter latency may start it before the last
             self._t_motion = t0
             job = functools.partial(self._motion_job, t0, q.copy(), inputs,
                                     goal if callable(goal) else np.array(goal, dtype=float),
@@ -972,7 +980,11 @@ class MPCPlanner:
             return None
         t_solved = job.record.submitted_s
         self._collected_s = t_solved
-        key, schedule = job.result()
+        try:
+            key, schedule = job.result()
+        except Exception as exc:  # a job that raised is a failed solve
+            self.job_errors.append(f"schedule at {t_solved:.2f} s: {type(exc).__name__}: {exc}")
+            key, schedule = None, None
         if schedule is not None:
             self._plan, self._t_plan, self._plan_key = schedule, t_solved, key
             self.schedules.append((t_solved, schedule))
