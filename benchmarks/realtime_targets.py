@@ -32,12 +32,12 @@ from twosr_mpc.config.suites import default_suites
 from twosr_mpc.controllers import PLANNERS
 
 
-def runs(planners: list[str], only: str | None = None) -> list[BenchRun]:
-    """The sweep's runs: each shipped task (those whose names start with ``only``, when given)
-    with free compute and with compute charged."""
+def runs(planners: list[str], only: tuple[str, ...] = ()) -> list[BenchRun]:
+    """The sweep's runs: each shipped task (those whose names start with one of ``only``, when
+    given) with free compute and with compute charged."""
     robot = load_robot()
     tasks = [t for s in default_suites(robot) for t in s.tasks
-             if only is None or t.name.startswith(only)]
+             if not only or t.name.startswith(only)]
     return [BenchRun(task, p, realtime=rt) for task in tasks for p in planners
             for rt in (False, True)]
 
@@ -45,8 +45,9 @@ def runs(planners: list[str], only: str | None = None) -> list[BenchRun]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--planners", default="mpc", help="comma-separated (default mpc)")
-    parser.add_argument("--only", metavar="PREFIX",
-                        help="only the tasks whose names start with PREFIX (a pilot)")
+    parser.add_argument("--only", metavar="P1,P2", default="",
+                        help="only the tasks whose names start with one of these prefixes "
+                             "(a pilot, e.g. paper-,cube-,cylinder-)")
     parser.add_argument("-j", "--jobs", type=int, default=2)
     parser.add_argument("--out", default="realtime")
     args = parser.parse_args()
@@ -56,7 +57,11 @@ def main() -> None:
         parser.error(f"unknown planner(s) {', '.join(unknown) or '(none)'}; "
                      f"known: {', '.join(PLANNERS)}")  # one line, exit code 2
     out = Path(args.out)
-    run_bench_jobs(runs(planners, args.only), args.jobs, out, None)
+    only = tuple(p.strip() for p in args.only.split(",") if p.strip())
+    todo = runs(planners, only)
+    if not todo:
+        parser.error(f"no shipped task starts with {args.only!r}")
+    run_bench_jobs(todo, args.jobs, out, None)
     rows = read_rows(out / RUNS_JSONL).values()
     text = "".join(f"## {p}\n\n" + realtime_table(rows, p) + "\n" for p in planners)
     (out / "realtime-targets.md").write_text(text, encoding="utf-8")
