@@ -435,7 +435,7 @@ def test_a_case_3_bend_ends_for_both_segments_together(robot, kappa, done, monke
     planner = MPCPlanner(robot)
     planner.reset(_short_task(robot))  # target curvatures (15, 0), tolerance 1 1/m
     monkeypatch.setattr(planner, "_coast", lambda q: np.array([0.744, 0.744]))
-    planner._v_sent = np.array([0.1, 0.1, 0.0, 0.0, 0.0])
+    planner._sent.append(np.array([0.1, 0.1, 0.0, 0.0, 0.0]))  # a Case-3 bend under way
     q = np.array([0.26, 0.25, 0.1, *kappa])
     (bend0, bend1), _ = planner._needs(q, ("soft", "soft"))
     assert bend0 is bend1 is (not done)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from fake_clock import FakeClock
 
 from twosr_mpc.config.tasks import Task
 from twosr_mpc.controllers.mpc.planner import MPCPlanner
@@ -30,14 +31,6 @@ TIME_REL_TOL = 0.02
 TIME_TOL_S = 1e-9
 
 
-class _Clock:
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        return self.now
-
-
 def _short_task(robot) -> Task:
     """A drive of 1 cm and 0.1 rad and a bend of segment 1 to 15 1/m."""
     return Task.from_arrays("bend", [0.25, 0.25, 0.0, 0.0, 0.0], [0.26, 0.25, 0.1, 15.0, 0.0],
@@ -50,7 +43,7 @@ def runs(robot):
     outside a job."""
     outside: list[str] = []
     inside = [False]
-    clock = _Clock()
+    clock = FakeClock()
 
     class _CostedWorker(SimulatedWorker):
         def submit(self, lane, t_s, fn, name=""):

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import pytest
+from fake_clock import FakeClock
 
 from twosr_mpc.config.params import CONTROL_PERIOD_S
 from twosr_mpc.config.suites import find_case
@@ -33,14 +34,6 @@ MISSES, MISS_RUN = 3, 2
 #: The sleeping controller's step (s): at least 3 ticks each.
 SLEEP_S = 0.05
 SLEEP_TICKS = 12
-
-
-class _Clock:
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 class _Timed:
@@ -88,7 +81,7 @@ def task(robot):
                                                     (True, APPLIED_WITH_FALLBACK)])
 def test_a_command_reaches_the_plant_at_the_first_tick_after_its_compute(
         robot, task, fallback, applied):
-    plant, clock = _SpyPlant(robot), _Clock()
+    plant, clock = _SpyPlant(robot), FakeClock()
     ctrl = _Timed(robot, DURATIONS_S, clock, fallback=fallback)
     res = run(ctrl, task, plant, max_time_s=len(applied) * CONTROL_PERIOD_S, realtime=True,
               clock=clock)
@@ -100,7 +93,7 @@ def test_a_command_reaches_the_plant_at_the_first_tick_after_its_compute(
 
 
 def test_without_realtime_every_command_is_applied_at_once(robot, task):
-    plant, clock = _SpyPlant(robot), _Clock()
+    plant, clock = _SpyPlant(robot), FakeClock()
     res = run(_Timed(robot, DURATIONS_S, clock), task, plant,
               max_time_s=len(APPLIED) * CONTROL_PERIOD_S)
     assert plant.applied == list(range(len(APPLIED)))
@@ -108,7 +101,7 @@ def test_without_realtime_every_command_is_applied_at_once(robot, task):
 
 
 def test_a_fast_controller_misses_nothing_but_is_a_tick_late(robot, task):
-    plant, clock = _SpyPlant(robot), _Clock()
+    plant, clock = _SpyPlant(robot), FakeClock()
     res = run(_Timed(robot, (0.001,), clock), task, plant, max_time_s=10 * CONTROL_PERIOD_S,
               realtime=True, clock=clock)
     assert plant.applied == [None, *range(9)]

@@ -6,6 +6,7 @@ Checked exactly with a fake clock."""
 from __future__ import annotations
 
 import pytest
+from fake_clock import FakeClock
 
 from twosr_mpc.errors import InputError
 from twosr_mpc.loop.worker import InlineWorker, SimulatedWorker, lane_summary
@@ -15,15 +16,7 @@ DT_S = 0.02
 TIME_TOL_S = 1e-12
 
 
-class _Clock:
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        return self.now
-
-
-def _costing(clock: _Clock, seconds: float, value: object = None):
+def _costing(clock: FakeClock, seconds: float, value: object = None):
     """A job that takes ``seconds`` on ``clock`` and returns ``value``."""
     def job():
         clock.now += seconds
@@ -32,7 +25,7 @@ def _costing(clock: _Clock, seconds: float, value: object = None):
 
 
 def test_a_job_is_ready_at_the_first_tick_after_its_end():
-    clock = _Clock()
+    clock = FakeClock()
     worker = SimulatedWorker(DT_S, clock)
     job = worker.submit("motion", 0.10, _costing(clock, 0.045, "plan"))
     # 0.10 + 0.045 = 0.145: ready at the tick of 0.16
@@ -44,7 +37,7 @@ def test_a_job_is_ready_at_the_first_tick_after_its_end():
 
 
 def test_a_lane_runs_its_jobs_one_after_another_and_lanes_run_side_by_side():
-    clock = _Clock()
+    clock = FakeClock()
     worker = SimulatedWorker(DT_S, clock)
     first = worker.submit("modes", 0.0, _costing(clock, 0.30))
     queued = worker.submit("modes", 0.02, _costing(clock, 0.05))
@@ -63,7 +56,7 @@ def test_a_lane_runs_its_jobs_one_after_another_and_lanes_run_side_by_side():
 
 
 def test_a_job_that_raises_raises_where_its_result_is_read():
-    clock = _Clock()
+    clock = FakeClock()
     worker = SimulatedWorker(DT_S, clock)
 
     def failing():
@@ -77,7 +70,7 @@ def test_a_job_that_raises_raises_where_its_result_is_read():
 
 
 def test_the_inline_worker_is_done_at_once_and_charges_nothing_aside():
-    clock = _Clock()
+    clock = FakeClock()
     worker = InlineWorker(clock)
     job = worker.submit("motion", 0.5, _costing(clock, 0.2, 7))
     assert job.ready(0.5) and job.result() == 7
@@ -86,7 +79,7 @@ def test_the_inline_worker_is_done_at_once_and_charges_nothing_aside():
 
 
 def test_a_lane_needs_a_name_and_a_time():
-    worker = SimulatedWorker(DT_S, _Clock())
+    worker = SimulatedWorker(DT_S, FakeClock())
     with pytest.raises(InputError, match="lane needs a name"):
         worker.submit("", 0.0, lambda: None)
     with pytest.raises(InputError, match="job submission time"):

@@ -312,7 +312,6 @@ class MPCPlanner:
         self._sent: deque[np.ndarray] = deque([np.zeros(5)] * (self._delay_ticks + 1),
                                               maxlen=self._delay_ticks + 1)
         self._omega = np.zeros(4)
-        self._v_sent = np.zeros(5)
         self._sigma = np.zeros(5)  # the estimate's standard deviations (zero: exact)
         self._q_prev: np.ndarray | None = None
         self._greedy.reset(task)
@@ -356,7 +355,7 @@ class MPCPlanner:
         sd = DECISION_Z * self._sigma  # a part at rest is done only with this to spare
         coast = self._coast(q)
         margin = tol.curvature_per_m * opt.curvature_margin
-        if stiffness == ("soft", "soft") and self._v_sent[0] and self._v_sent[1]:
+        if stiffness == ("soft", "soft") and self._sent[-1][0] and self._sent[-1][1]:
             # a Case-3 bend under way moves both curvatures alike: it is done for both once
             # both will rest within the margin with their mean error in the goal ball (or past
             # it), which centres the two errors, and goes on for both until then (stopped when
@@ -1179,8 +1178,8 @@ class MPCPlanner:
             u = self._greedy.make_step(x)
             self._heater = (int(u.sigma[0]), int(u.sigma[1]))
             self._warm = (False, False)
-            self._v_sent, self._q_prev = np.zeros(5), q  # its bends end by greedy's own rule
-            self._sent.append(np.zeros(5))
+            self._q_prev = q
+            self._sent.append(np.zeros(5))  # its bends end by greedy's own rule
             return Command(u.sigma, u.v, u.status, {"planner_status": "greedy"})
         if status != "waiting":  # until the first schedule the heaters stay as they are
             if not self._hold_heaters:
@@ -1196,7 +1195,7 @@ class MPCPlanner:
             self._omega = omega if np.all(np.isfinite(omega)) else np.zeros(4)
         else:  # at rest (most steps: the segments heat or cool)
             self._omega = np.zeros(4)
-        self._v_sent, self._q_prev = v, q
+        self._q_prev = q
         self._sent.append(v)
         info: dict = {"planner_status": status}
         if goal is not None:
