@@ -213,6 +213,26 @@ def test_bend_order_keeps_the_lus_apart(robot, k_start, k_target):
     assert run(free, task, ThermalPlant(robot), max_time_s=1500.0).status == "lu_collision"
 
 
+def test_a_hybrid_single_bend_must_stay_clear_of_collision_a_tolerance_past_its_goal(robot):
+    """uniform-053 under the camera (seed 2): the hybrid plan bent VSS2 alone from 28.1 to its
+    goal of -59.6 1/m, the last free curvature before the LUs touch; the bend ended 0.4 1/m
+    past it (the tolerance allows 1) and collided. The path up to the goal is free, the path a
+    tolerance further is not: the MPC no longer plans that single bend."""
+    from twosr_mpc.model.collision import self_collision
+
+    task = find_case("uniform-053", robot)
+    planner = MPCPlanner(robot)
+    planner.reset(task)
+    q = np.array(task.start_q, dtype=float)
+    mid = q.copy()
+    mid[4] = planner._case3.partner(float(q[3]), float(task.target_q[4]), float(task.target_q[3]))
+    assert planner._path_free(q, mid)
+    tol = task.tol(robot).curvature_per_m
+    past = [mid + np.array([0, 0, 0, 0, s]) for s in np.linspace(0.0, -tol, 11)]
+    assert any(self_collision(p, robot) is not None for p in past)
+    assert planner._hybrid_goal(q, 1) is None
+
+
 #: Curvature error of the untouched segment, as a fraction of the tolerance: beyond the MPC's
 #: curvature margin (0.9) yet within the tolerance, so the task is reached without reshaping it.
 PASSING_FRACTION = 0.96

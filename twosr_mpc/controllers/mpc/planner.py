@@ -611,7 +611,8 @@ class MPCPlanner:
         (:meth:`Case3Invariant.partner <twosr_mpc.model.case3.Case3Invariant.partner>`; the
         Case-3 bend after it then reaches the target);
         ``None`` when that configuration or the target is beyond the Case-3 limit pi / l, or the
-        single bend would run the body into itself."""
+        single bend would run the body into itself, up to mid or up to the curvature tolerance
+        past it."""
         assert self._task is not None
         target, b = self._task.target_q, 1 - a
         mid = q.copy()
@@ -626,7 +627,13 @@ class MPCPlanner:
         if memo is not None and memo[1] == mid[3 + b] and (
                 min(memo[0], mid[3 + a]) <= q[3 + a] <= max(memo[0], mid[3 + a])):
             return mid if memo[2] else None
-        free = self._path_free(q, mid)
+        # the bend ends anywhere within the curvature tolerance of mid (on the estimate; the
+        # truth a little further), so the path is checked that far past it too: uniform-053
+        # (seed 2, camera) ended 0.4 1/m past a mid at the edge of a collision, and collided
+        past = mid.copy()
+        past[3 + a] += math.copysign(self._task.tol(self.robot).curvature_per_m,
+                                     mid[3 + a] - q[3 + a])
+        free = self._path_free(q, mid) and self._path_free(mid, past)
         self._hybrid_memo[a] = (float(q[3 + a]), float(mid[3 + b]), free)
         return mid if free else None
 
