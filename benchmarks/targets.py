@@ -12,6 +12,8 @@ median ratio to the lower bound, worst compute p95 per step and worst wall time 
 Compute figures are only meaningful from a sweep run with ``-j 1`` (parallel runs share the
 cores). ``--rebound`` judges each row against the present bound
 (:func:`twosr_mpc.analysis.bench.rebound`), for rows measured before it was sharpened.
+``--compute free|realtime`` keeps only the rows with free compute or with compute charged
+(a file may hold both: ``benchmarks/realtime_targets.py`` writes both kinds of MPC run).
 """
 
 from __future__ import annotations
@@ -30,8 +32,12 @@ def main() -> None:
     parser.add_argument("runs", help="runs.jsonl of a bench sweep")
     parser.add_argument("--rebound", action="store_true",
                         help="compute each row's bound again with the present code")
+    parser.add_argument("--compute", choices=("free", "realtime"), default=None,
+                        help="only the rows with free compute, or with compute charged")
     args = parser.parse_args()
     rows = list(read_rows(args.runs).values())
+    if args.compute is not None:
+        rows = [r for r in rows if bool(r.get("realtime")) == (args.compute == "realtime")]
     if args.rebound:
         robot = load_robot()
         rows = [rebound(r, robot) for r in rows]
