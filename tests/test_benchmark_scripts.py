@@ -32,12 +32,12 @@ def _mpc_runs(stdout: str, group: str) -> int:
 @pytest.fixture(scope="module")
 def paper1_rows(tmp_path_factory) -> Path:
     """paper-1's rows of the real-time sweep: the MPC free and realtime, both greedy realtime."""
-    rows = [line for line in REALTIME_ROWS.read_text(encoding="utf-8").splitlines()
-            if json.loads(line)["task"] == "paper-1"]
-    kinds = sorted((json.loads(r)["planner"], bool(json.loads(r).get("realtime"))) for r in rows)
+    rows = [row for row in map(json.loads, REALTIME_ROWS.read_text(encoding="utf-8").splitlines())
+            if row["task"] == "paper-1"]
+    kinds = sorted((r["planner"], bool(r.get("realtime"))) for r in rows)
     assert kinds == [("greedy", True), ("greedy-weighted", True), ("mpc", False), ("mpc", True)]
     path = tmp_path_factory.mktemp("rows") / "runs.jsonl"
-    path.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows), encoding="utf-8")
     return path
 
 

@@ -144,3 +144,19 @@ def test_a_solve_that_raises_is_a_failed_solve_not_a_crash(robot, realtime):
     res = run(planner, task, ThermalPlant(robot), max_time_s=20.0, realtime=realtime)
     assert res.success, res.status
     assert planner.job_errors and all("drive solver exploded" in e for e in planner.job_errors)
+
+
+@pytest.mark.closed_loop
+def test_a_schedule_solve_that_raises_is_a_failed_solve_not_a_crash(robot):
+    """The mode layer's job raising on every solve: each is recorded, no schedule is taken, and
+    the planner falls back (shifted plan, then greedy) and still reaches a short bend."""
+    planner = MPCPlanner(robot)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("schedule solver exploded")
+    planner.scheduler.solve = broken  # type: ignore[method-assign]
+    res = run(planner, _short_task(robot), ThermalPlant(robot), max_time_s=600.0, realtime=True)
+    assert res.success, res.status
+    assert not planner.schedules
+    assert planner.job_errors and all(e.startswith("schedule at ") and "exploded" in e
+                                      for e in planner.job_errors)

@@ -77,6 +77,7 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -96,6 +97,7 @@ from twosr_mpc.controllers.mpc.schedule import (
 from twosr_mpc.errors import InputError, require_number
 from twosr_mpc.loop.interfaces import Command, Estimate, Timing
 from twosr_mpc.loop.watchdog import MOTION_GOAL
+from twosr_mpc.loop.worker import Job
 from twosr_mpc.model.case3 import case3_invariant
 from twosr_mpc.model.collision import self_collision
 from twosr_mpc.model.kinematics import get_kinematics
@@ -113,6 +115,8 @@ PLANNER_STATUSES = ("mpc", "shifted", "greedy", "waiting")
 
 #: The context of a minimum-time drive plan (:class:`~twosr_mpc.controllers.mpc.jobs.HeldMotion`).
 _DRIVE = ("drive",)
+#: What :meth:`MPCPlanner._result_of` returns for a motion job that raised.
+_RAISED = object()
 
 #: Samples along each bend's curvature path when checking it for LU collisions.
 _COLLISION_SAMPLES = 25
@@ -698,6 +702,17 @@ class MPCPlanner:
         tol, unit = self._task.tol(self.robot), self.robot.tolerances
         return self.options.goal_radius * min(getattr(tol, a) / getattr(unit, a) for a in parts)
 
+    def _result_of(self, job: Job, failed: Any) -> Any:
+        """A collected job's result, or ``failed`` when the job raised: a job that raises is a
+        failed solve, recorded in :attr:`job_errors`, never a crash."""
+        try:
+            return job.result()
+        except Exception as exc:
+            rec = job.record
+            self.job_errors.append(f"{rec.name} at {rec.submitted_s:.2f} s: "
+                                   f"{type(exc).__name__}: {exc}")
+            return failed
+
     def _collect_motion(self, y: Estimate) -> None:
         """Take the motion job in flight once it is ready: its plan is followed from when it
         starts (at once with free compute; a rejected minimum-time drive, None, sends the next
@@ -707,11 +722,8 @@ class MPCPlanner:
             return
         rec = job.record
         self._motion_latency_ticks = max(1, round((rec.ready_s - rec.submitted_s) / self.dt_s))
-        try:
-            held = job.result()
-        except Exception as exc:  # a job that raised is a failed solve: no new plan (a drive
-            self.job_errors.append(f"{rec.name} at {rec.submitted_s:.2f} s: "  # falls back
-                                   f"{type(exc).__name__}: {exc}")  # to the tracking NLP)
+        held = self._result_of(job, _RAISED)
+        if held is _RAISED:  # no new plan; a drive falls back to the tracking NLP
             self._drive_rejected = rec.name == "drive"
             return
         if held is None:
@@ -986,11 +998,7 @@ class MPCPlanner:
             return None
         t_solved = job.record.submitted_s
         self._collected_s = t_solved
-        try:
-            key, schedule = job.result()
-        except Exception as exc:  # a job that raised is a failed solve
-            self.job_errors.append(f"schedule at {t_solved:.2f} s: {type(exc).__name__}: {exc}")
-            key, schedule = None, None
+        key, schedule = self._result_of(job, (None, None))
         if schedule is not None:
             self._plan, self._t_plan, self._plan_key = schedule, t_solved, key
             self.schedules.append((t_solved, schedule))
