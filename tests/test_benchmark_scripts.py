@@ -58,3 +58,31 @@ def test_targets_refuses_an_unknown_compute_in_one_line(paper1_rows):
     assert bad.returncode == 2
     assert "invalid choice: 'sometimes'" in bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+def _true_robots_module():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("true_robots",
+                                                  ROOT / "benchmarks" / "true_robots.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_true_robots_under_the_camera_gives_each_robot_its_own_noise():
+    module = _true_robots_module()
+    ideal = module.runs(2, 1)
+    camera = module.runs(2, 1, "paper")
+    assert len(ideal) == len(camera) == 2 * 6 * 4  # robots x (5 paper + 1 uniform) x 4 runs
+    # the ideal sweep keeps the recorded sweeps' keys: seed 0, no sensors in the key
+    assert {r.seed for r in ideal} == {0} and all("sensors" not in r.key for r in ideal)
+    assert all(r.sensors == "paper" and r.seed == r.variation for r in camera)
+    assert len({r.key for r in camera}) == len(camera)
+
+
+def test_true_robots_refuses_unknown_sensors_in_one_line():
+    bad = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "true_robots.py"),
+                          "--sensors", "lidar"], capture_output=True, text=True, cwd=ROOT,
+                         check=False)
+    assert bad.returncode == 2
+    assert "invalid choice: 'lidar'" in bad.stderr and "Traceback" not in bad.stderr

@@ -69,3 +69,18 @@ def test_tables(robot):
     assert per[2].startswith("| 0 |")
     assert per[2].endswith("| 1.050 (1.100) | 0.976 (1.034) | 2 |")
     assert len(per) == 3  # robot 1: no MPC run that reached
+
+
+def test_the_oracle_pairs_only_with_the_run_of_its_sensors_and_seed():
+    # the same robot and task under the camera (its own seed) beside the ideal rows of ROWS:
+    # each MPC run is judged against the oracle that saw what it saw
+    camera = [dict(r, seed=5, sensors="paper") for r in (
+        _row("a", "mpc", 0, 231.0), _row("a", "mpc", 0, 210.0, oracle=True),
+        _row("a", "greedy", 0, 260.0))]
+    f = true_robot_figures(ROWS + camera)
+    assert f.mpc_runs == 4
+    assert sorted(f.oracle_ratios) == pytest.approx([1.0, 1.1, 1.1], abs=RATIO_TOL)
+    alone = true_robot_figures(camera)
+    assert alone.oracle_ratios == pytest.approx((1.1,), abs=RATIO_TOL)
+    # an MPC run whose oracle ran with other sensors has no ratio
+    assert true_robot_figures(camera[:1] + ROWS[1:2]).oracle_ratios == ()

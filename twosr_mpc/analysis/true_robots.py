@@ -103,13 +103,14 @@ def _over(row: Row) -> bool:
 def _pairs(rows: list[Row]) -> list[tuple[Row, Row | None, Row | None]]:
     """Per (true robot, task, ...): the MPC's row, the oracle's on the same robot and task, and
     the faster greedy's (None where it did not run)."""
-    oracle = {(r["task"], r["variation"]): r for r in rows
-              if r["planner"] == "mpc" and r.get("oracle")}
+    oracle = {key: by_planner["mpc"] for key, by_planner in
+              pair_runs(r for r in rows if r.get("oracle")).items() if "mpc" in by_planner}
     out = []
-    for by_planner in pair_runs(r for r in rows if not r.get("oracle")).values():
+    for key, by_planner in pair_runs(r for r in rows if not r.get("oracle")).items():
         m = by_planner.get("mpc")
         if m is not None:
-            out.append((m, oracle.get((m["task"], m["variation"])),
+            # the oracle's run differs only in its flag: same task, robot, seed and sensors
+            out.append((m, oracle.get((*key[:5], True, *key[6:])),
                         baseline_row(by_planner, FASTER_GREEDY)))
     return out
 
