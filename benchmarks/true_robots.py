@@ -47,8 +47,8 @@ def runs(n_robots: int, n_uniform: int, sensors: str = "ideal") -> list[BenchRun
     tasks = list(suites["paper"].tasks) + list(suites["uniform"].tasks)[:n_uniform]
     out = []
     for v in range(n_robots):
+        seed = 0 if sensors == "ideal" else v
         for task in tasks:
-            seed = 0 if sensors == "ideal" else v
             out += [BenchRun(task, p, seed=seed, variation=v, sensors=sensors)
                     for p in PLANNERS]
             out.append(BenchRun(task, "mpc", seed=seed, variation=v, oracle=True,
