@@ -45,11 +45,13 @@ LATENCY_TOL = 1e-9
 RESOLUTION_REL = 0.25
 
 
-def _run(robot, seed, latency_s=None, phases=PHASES, drain_s=0.0):
+def _run(robot, seed, latency_s=None, phases=PHASES, drain_s=0.0, wheel_ratio=1.0,
+         options=None):
     """The truth and the filter side by side: errors, covariances. The truth moves as the
     filter assumes: the wheels slip by SLIP, a soft curvature walks. With ``drain_s`` the
     filter goes on at rest for that long after the phases, given only the frames captured
-    before their end."""
+    before their end. ``wheel_ratio``: the true wheels' radius over the model's (the floor
+    moves by that much more than the encoders say)."""
     kin, vfun = get_kinematics(robot, "exact"), wheel_functions(robot)
     rng = np.random.default_rng(seed)
     cam_robot = robot if latency_s is None else dataclasses.replace(
@@ -58,7 +60,7 @@ def _run(robot, seed, latency_s=None, phases=PHASES, drain_s=0.0):
     enc = EncoderBank(robot)
     q, t = START.copy(), 0.0
     cam.reset(0.0, q)
-    ekf = ConfigurationEKF(robot, dt_s=DT)
+    ekf = ConfigurationEKF(robot, options=options, dt_s=DT)
     ekf.reset(0.0, START + PRIOR_SIGMA * rng.standard_normal(5), PRIOR_SIGMA)
     walk = ekf.options.soft_curvature_sigma * np.sqrt(DT)
     for f in cam.step(0.0, q):
@@ -73,7 +75,7 @@ def _run(robot, seed, latency_s=None, phases=PHASES, drain_s=0.0):
             omega = vmat @ cmd  # the motors turn so; the floor sees them slip
             floor = omega * (1.0 + SLIP * rng.standard_normal(4))
             v_act = np.zeros(5)
-            v_act[cols] = np.linalg.pinv(vmat[:, cols]) @ floor
+            v_act[cols] = wheel_ratio * (np.linalg.pinv(vmat[:, cols]) @ floor)
             q = move_step(kin, robot, q, mode, v_act, DT)
             for j in (0, 1):  # what the filter assumes of a soft segment: a random walk
                 if mode[j] == 1:
@@ -213,3 +215,39 @@ def test_bad_filter_input_is_refused(robot):
     frame = cam.step(1.0, START)[-1]  # captured at 0.9 s, after the filter's 0 s
     with pytest.raises(InputError, match="captured after"):
         ekf.correct(frame)
+
+
+#: The true wheels' radius over the model's in the wheel-scale tests: robot 0 of the sampled
+#: robots (2.5 % larger), within the robot file's +-3 %.
+WHEEL_RATIO = 1.025
+#: Longer drives than PHASES, so that an odometry bias shows: two rigid drives of 4 s.
+LONG_PHASES = ((4.0, (0, 0), (0.0, 0.0, 0.06, 0.02, 0.3)),
+               (4.0, (0, 0), (0.0, 0.0, -0.05, 0.03, -0.2)))
+
+
+def _coverage(runs):
+    z = np.concatenate([np.abs(errs) / np.sqrt(np.diagonal(covs, axis1=1, axis2=2))
+                        for errs, covs, _ in runs])
+    return (z <= 3.0).mean(axis=0)
+
+
+@pytest.mark.closed_loop
+def test_wheels_unlike_the_model_keep_the_truth_within_three_sigma(robot):
+    runs = [_run(robot, seed, phases=LONG_PHASES, wheel_ratio=WHEEL_RATIO)
+            for seed in range(RUNS)]
+    assert np.all(_coverage(runs) >= THREE_SIGMA_SHARE), _coverage(runs)
+    # the frames teach the filter the scale: nearer the truth than the prior's 1, and sure of it
+    scales = np.array([ekf.wheel_scale for _, _, ekf in runs])
+    assert np.all(np.abs(scales[:, 0] - WHEEL_RATIO) < np.abs(1.0 - WHEEL_RATIO))
+    assert np.all(scales[:, 1] < robot.variation.wheel_radius_rel / np.sqrt(3.0))
+    # without the scale the same runs are too sure of the odometry (the test above would fail)
+    fixed = [_run(robot, seed, phases=LONG_PHASES, wheel_ratio=WHEEL_RATIO,
+                  options=ConfigurationEKFOptions(wheel_scale_sigma=0.0))
+             for seed in range(RUNS)]
+    assert np.any(_coverage(fixed) < THREE_SIGMA_SHARE), _coverage(fixed)
+
+
+def test_a_negative_wheel_scale_sigma_is_refused(robot):
+    with pytest.raises(InputError, match="wheel_scale_sigma must be a finite number >= 0"):
+        ConfigurationEKF(robot, options=ConfigurationEKFOptions(wheel_scale_sigma=-0.01),
+                         dt_s=DT)

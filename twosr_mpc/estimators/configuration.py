@@ -12,6 +12,13 @@ up), and, while a segment is
 estimated soft, a random walk of its curvature (``soft_curvature_sigma``): nothing else moves a
 curvature, so a rigid segment's stays exactly where the camera put it.
 
+**The wheels' scale** is a sixth state: the true wheel radius over the model's, 1 with the
+robot file's ``[variation]`` spread as its prior. The encoders' speeds are multiplied by it
+before the kinematics. A robot whose wheels are 2.5 % larger than the file's drives 2.5 % further
+than its encoders say, a bias that white noise cannot describe: without the state the filter
+was too sure after every drive (3σ held on 61 % of a run's steps in y on such a robot). The
+frames teach it the scale during drives; at rest it keeps what it learned.
+
 **Correction** (each camera frame). The measurement is the three markers' world poses
 (:func:`twosr_mpc.model.camera.marker_poses`, symbolic here), their angles' innovations wrapped,
 with the camera's own noise. A frame is applied at its capture time: the filter keeps the last
@@ -72,6 +79,12 @@ class ConfigurationEKFOptions:
     history_s : float
         How much of the past the filter keeps to apply late frames (s); at least the camera's
         latency plus a frame.
+    wheel_scale_sigma : float or None
+        The prior standard deviation of the wheels' scale, the true wheel radius over the
+        model's: the filter estimates it as a sixth state, since an odometry that is a few
+        per cent long or short is a bias that no white noise describes. ``None``: the robot
+        file's ``[variation]`` spread, uniform over ``1 +- wheel_radius_rel``, so
+        ``wheel_radius_rel / sqrt(3)``; 0 keeps the scale at 1.
     """
 
     encoder_sigma_rad_s: float | None = None
@@ -79,6 +92,7 @@ class ConfigurationEKFOptions:
     soft_curvature_sigma: float = 0.5
     initial_sigma: tuple[float, float, float, float, float] | None = None
     history_s: float = 0.5
+    wheel_scale_sigma: float | None = None
 
 
 @dataclass
@@ -163,6 +177,14 @@ class ConfigurationEKF:
             self._p0 = np.diag(np.square([sp, sp, sa, k_sigma, k_sigma]))
         else:
             self._p0 = np.diag(np.square(np.asarray(opt.initial_sigma, dtype=float)))
+        if opt.wheel_scale_sigma is None:
+            scale_sigma = robot.variation.wheel_radius_rel / math.sqrt(3.0)
+        else:
+            scale_sigma = float(opt.wheel_scale_sigma)
+        if not (math.isfinite(scale_sigma) and scale_sigma >= 0.0):
+            raise InputError(f"wheel_scale_sigma must be a finite number >= 0, got "
+                             f"{opt.wheel_scale_sigma!r}")
+        self._scale_var = scale_sigma**2
         self._markers = BoundFunction(_marker_function(robot))
         # every mode's odometry built now (once per process), not in the control step that
         # first moves in it (100-300 ms each)
@@ -188,7 +210,12 @@ class ConfigurationEKF:
             if sd.shape != (5,) or not np.all(np.isfinite(sd)) or np.any(sd <= 0):
                 raise InputError(f"the prior sigma must be 5 positive numbers, got {sigma!r}")
             p0 = np.diag(sd**2)
-        self._history = [_Step(float(t_s), x.copy(), p0)]
+        # the sixth state: the wheels' scale, 1 (the model's radius) with its prior spread
+        x6 = np.append(x, 1.0)
+        p6 = np.zeros((6, 6))
+        p6[:5, :5] = p0
+        p6[5, 5] = self._scale_var
+        self._history = [_Step(float(t_s), x6, p6)]
         self.stale_frames = 0
         self.frames_used = 0
 
@@ -200,12 +227,19 @@ class ConfigurationEKF:
     @property
     def mean(self) -> np.ndarray:
         """The configuration now, shape (5,)."""
-        return self._history[-1].x.copy()
+        return self._history[-1].x[:5].copy()
 
     @property
     def covariance(self) -> np.ndarray:
-        """Its covariance, shape (5, 5)."""
-        return self._history[-1].p.copy()
+        """Its covariance, shape (5, 5) (with the wheel scale's uncertainty in it)."""
+        return self._history[-1].p[:5, :5].copy()
+
+    @property
+    def wheel_scale(self) -> tuple[float, float]:
+        """The wheels' scale (true radius over the model's): its mean and standard
+        deviation."""
+        last = self._history[-1]
+        return float(last.x[5]), math.sqrt(max(float(last.p[5, 5]), 0.0))
 
     def soft_curvature_resolution(self) -> float:
         """The standard deviation this filter settles to on a soft segment's curvature at
@@ -235,8 +269,8 @@ class ConfigurationEKF:
                    soft: tuple[bool, bool]) -> tuple[np.ndarray, np.ndarray]:
         if h <= 0.0:
             return x, p
-        q_noise = np.zeros((5, 5))
-        f_q: np.ndarray | None = None  # None: the identity
+        q_noise = np.zeros((6, 6))
+        f_x: np.ndarray | None = None  # None: the identity
         if mode is None or not omega.any():
             # nothing could move, or no encoder counted a step: the robot stood still (a
             # wheel's count errors telescope, so a step without counts adds no odometry error)
@@ -246,13 +280,18 @@ class ConfigurationEKF:
             if motion is None:
                 motion = self._motion[mode] = BoundFunction(
                     _motion_function(self.robot, self.model, mode))
-            x_next, f_q, g = motion(x, omega, h)
+            scale = float(x[5])
+            q_next, f_q, g = motion(x[:5], scale * omega, h)
+            x_next = np.append(q_next, scale)
+            f_x = np.eye(6)
+            f_x[:5, :5] = f_q
+            f_x[:5, 5] = g @ omega  # d q_next / d scale
             var_w = self._enc_sigma**2 + (self.options.wheel_slip_rel * np.asarray(omega))**2
-            q_noise += g @ np.diag(var_w) @ g.T
+            q_noise[:5, :5] += scale**2 * (g @ np.diag(var_w) @ g.T)
         for j in (0, 1):
             if soft[j]:
                 q_noise[3 + j, 3 + j] += self.options.soft_curvature_sigma**2 * h
-        p_next = (p if f_q is None else f_q @ p @ f_q.T) + q_noise
+        p_next = (p if f_x is None else f_x @ p @ f_x.T) + q_noise
         return x_next, 0.5 * (p_next + p_next.T)
 
     def predict(self, mode: object, omega_rad_s: object, dt_s: float,
@@ -311,13 +350,15 @@ class ConfigurationEKF:
                 frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:
         """The Kalman update with the stacked marker poses (Joseph form)."""
         z = np.asarray(frame.markers, dtype=float).ravel()
-        z_hat, h = self._markers(x)
+        z_hat, h5 = self._markers(x[:5])
+        h = np.zeros((9, 6))
+        h[:, :5] = h5  # the markers do not see the wheel scale
         innov = z - z_hat
         for r in _ANGLE_ROWS:
             innov[r] = wrap_angle(innov[r])
         s = h @ p @ h.T + self._r
         gain = np.linalg.solve(s, h @ p).T
         x = x + gain @ innov
-        ikh = np.eye(5) - gain @ h
+        ikh = np.eye(6) - gain @ h
         p = ikh @ p @ ikh.T + gain @ self._r @ gain.T
         return x, 0.5 * (p + p.T)
