@@ -223,6 +223,9 @@ WHEEL_RATIO = 1.025
 #: Longer drives than PHASES, so that an odometry bias shows: two rigid drives of 4 s.
 LONG_PHASES = ((4.0, (0, 0), (0.0, 0.0, 0.06, 0.02, 0.3)),
                (4.0, (0, 0), (0.0, 0.0, -0.05, 0.03, -0.2)))
+#: Runs of the same drives without the wheel-scale state, to show that it is needed: without it
+#: x holds 3 sigma on about 63 % of the steps, far below THREE_SIGMA_SHARE, so a few suffice.
+FIXED_SCALE_RUNS = 4
 
 
 def _coverage(runs):
@@ -240,10 +243,10 @@ def test_wheels_unlike_the_model_keep_the_truth_within_three_sigma(robot):
     scales = np.array([ekf.wheel_scale for _, _, ekf in runs])
     assert np.all(np.abs(scales[:, 0] - WHEEL_RATIO) < np.abs(1.0 - WHEEL_RATIO))
     assert np.all(scales[:, 1] < robot.variation.wheel_radius_rel / np.sqrt(3.0))
-    # without the scale the same runs are too sure of the odometry (the test above would fail)
+    # without the scale the first of the same runs are too sure of the odometry
     fixed = [_run(robot, seed, phases=LONG_PHASES, wheel_ratio=WHEEL_RATIO,
                   options=ConfigurationEKFOptions(wheel_scale_sigma=0.0))
-             for seed in range(RUNS)]
+             for seed in range(FIXED_SCALE_RUNS)]
     assert np.any(_coverage(fixed) < THREE_SIGMA_SHARE), _coverage(fixed)
 
 
