@@ -115,12 +115,17 @@ def test_the_nees_lies_within_its_chi_square_bounds(runs):
     assert inside.mean() >= NEES_SHARE, (inside.mean(), mean.min(), mean.max())
 
 
+def _coverage(runs):
+    """Per coordinate, the share of all the runs' steps with the truth within 3 sigma."""
+    z = np.concatenate([np.abs(errs) / np.sqrt(np.diagonal(covs, axis1=1, axis2=2))
+                        for errs, covs, *_ in runs])
+    return (z <= 3.0).mean(axis=0)
+
+
 @pytest.mark.closed_loop
 def test_the_truth_lies_within_three_sigma(runs):
-    z = np.concatenate([np.abs(errs) / np.sqrt(np.diagonal(covs, axis1=1, axis2=2))
-                        for errs, covs in runs])
     # coordinate by coordinate (all five at once hold only 0.9973**5 = 98.7 % of the time)
-    assert np.all((z <= 3.0).mean(axis=0) >= THREE_SIGMA_SHARE), (z <= 3.0).mean(axis=0)
+    assert np.all(_coverage(runs) >= THREE_SIGMA_SHARE), _coverage(runs)
 
 
 @pytest.mark.closed_loop
@@ -228,12 +233,6 @@ LONG_PHASES = ((4.0, (0, 0), (0.0, 0.0, 0.06, 0.02, 0.3)),
 FIXED_SCALE_RUNS = 4
 
 
-def _coverage(runs):
-    z = np.concatenate([np.abs(errs) / np.sqrt(np.diagonal(covs, axis1=1, axis2=2))
-                        for errs, covs, _ in runs])
-    return (z <= 3.0).mean(axis=0)
-
-
 @pytest.mark.closed_loop
 def test_wheels_unlike_the_model_keep_the_truth_within_three_sigma(robot):
     runs = [_run(robot, seed, phases=LONG_PHASES, wheel_ratio=WHEEL_RATIO)
@@ -250,7 +249,8 @@ def test_wheels_unlike_the_model_keep_the_truth_within_three_sigma(robot):
     assert np.any(_coverage(fixed) < THREE_SIGMA_SHARE), _coverage(fixed)
 
 
-def test_a_negative_wheel_scale_sigma_is_refused(robot):
+@pytest.mark.parametrize("bad", [-0.01, float("nan"), "wide"])
+def test_a_bad_wheel_scale_sigma_is_refused(robot, bad):
     with pytest.raises(InputError, match="wheel_scale_sigma must be a finite number >= 0"):
-        ConfigurationEKF(robot, options=ConfigurationEKFOptions(wheel_scale_sigma=-0.01),
+        ConfigurationEKF(robot, options=ConfigurationEKFOptions(wheel_scale_sigma=bad),
                          dt_s=DT)

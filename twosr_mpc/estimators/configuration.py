@@ -41,7 +41,7 @@ import numpy as np
 
 from twosr_mpc.config.params import Robot
 from twosr_mpc.config.tasks import wrap_angle
-from twosr_mpc.errors import InputError
+from twosr_mpc.errors import InputError, require_number
 from twosr_mpc.model.bound import BoundFunction
 from twosr_mpc.model.camera import CameraFrame, marker_poses_sym
 from twosr_mpc.model.kinematics import check_model, jacobian_sym, rk4_step
@@ -180,10 +180,7 @@ class ConfigurationEKF:
         if opt.wheel_scale_sigma is None:
             scale_sigma = robot.variation.wheel_radius_rel / math.sqrt(3.0)
         else:
-            scale_sigma = float(opt.wheel_scale_sigma)
-        if not (math.isfinite(scale_sigma) and scale_sigma >= 0.0):
-            raise InputError(f"wheel_scale_sigma must be a finite number >= 0, got "
-                             f"{opt.wheel_scale_sigma!r}")
+            scale_sigma = require_number(opt.wheel_scale_sigma, "wheel_scale_sigma", strict=False)
         self._scale_var = scale_sigma**2
         self._markers = BoundFunction(_marker_function(robot))
         # every mode's odometry built now (once per process), not in the control step that
