@@ -125,7 +125,8 @@ def _coverage(runs):
 @pytest.mark.closed_loop
 def test_the_truth_lies_within_three_sigma(runs):
     # coordinate by coordinate (all five at once hold only 0.9973**5 = 98.7 % of the time)
-    assert np.all(_coverage(runs) >= THREE_SIGMA_SHARE), _coverage(runs)
+    cover = _coverage(runs)
+    assert np.all(cover >= THREE_SIGMA_SHARE), cover
 
 
 @pytest.mark.closed_loop
@@ -237,7 +238,8 @@ FIXED_SCALE_RUNS = 4
 def test_wheels_unlike_the_model_keep_the_truth_within_three_sigma(robot):
     runs = [_run(robot, seed, phases=LONG_PHASES, wheel_ratio=WHEEL_RATIO)
             for seed in range(RUNS)]
-    assert np.all(_coverage(runs) >= THREE_SIGMA_SHARE), _coverage(runs)
+    cover = _coverage(runs)
+    assert np.all(cover >= THREE_SIGMA_SHARE), cover
     # the frames teach the filter the scale: nearer the truth than the prior's 1, and sure of it
     scales = np.array([ekf.wheel_scale for _, _, ekf in runs])
     assert np.all(np.abs(scales[:, 0] - WHEEL_RATIO) < np.abs(1.0 - WHEEL_RATIO))
@@ -246,7 +248,8 @@ def test_wheels_unlike_the_model_keep_the_truth_within_three_sigma(robot):
     fixed = [_run(robot, seed, phases=LONG_PHASES, wheel_ratio=WHEEL_RATIO,
                   options=ConfigurationEKFOptions(wheel_scale_sigma=0.0))
              for seed in range(FIXED_SCALE_RUNS)]
-    assert np.any(_coverage(fixed) < THREE_SIGMA_SHARE), _coverage(fixed)
+    fixed_cover = _coverage(fixed)
+    assert np.any(fixed_cover < THREE_SIGMA_SHARE), fixed_cover
 
 
 @pytest.mark.parametrize("bad", [-0.01, float("nan"), "wide"])
