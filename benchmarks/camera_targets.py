@@ -17,7 +17,9 @@ one directory). It then reports, per kind of task and per slip
 * each planner's success under the camera, judged on the truth;
 * the MPC's median task time under the camera over its median with the ideal sensors, on the
   same runs (a run that did not reach counts as infinitely slow);
-* the RMS over the MPC's camera runs of the estimate's error at the end of the task.
+* the RMS over the MPC's camera runs of the estimate's error at the end of the task;
+* the share of steps with the truth within 3 sigma of the estimate (worst coordinate): the
+  MPC's median and least run, and each planner's share pooled over its runs by their length.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from twosr_mpc.analysis.sensing import sensing_figures, sensing_table
+from twosr_mpc.analysis.sensing import RUN_COVERAGE_MARK, sensing_figures, sensing_table
 
 #: Ratios and RMS values compare to this (floating point).
 FIG_TOL = 1e-12
@@ -31,9 +31,11 @@ ROWS = [
     _row("paper-1", "mpc", 0, 200.0, sensors="ideal"),
     _row("paper-1", "mpc", 1, 220.0, est=(4e-4, 4e-3, 0.4), estimate_within_3_sigma_min=0.95),
     _row("paper-1", "mpc", 1, 200.0, sensors="ideal"),
-    _row("paper-1", "greedy", 0, 250.0), _row("paper-1", "greedy", 1, None),
+    _row("paper-1", "greedy", 0, 250.0, estimate_within_3_sigma_min=1.0),
+    _row("paper-1", "greedy", 1, None, estimate_within_3_sigma_min=0.5),
     # uniform-001, seed 0: the MPC does not reach; its ideal run does
-    _row("uniform-001", "mpc", 0, None), _row("uniform-001", "mpc", 0, 300.0, sensors="ideal"),
+    _row("uniform-001", "mpc", 0, None, estimate_within_3_sigma_min=0.1),
+    _row("uniform-001", "mpc", 0, 300.0, sensors="ideal"),
     _row("uniform-001", "greedy", 0, 320.0),
     # not counted: a sampled robot, an oracle, an ideal greedy run
     _row("paper-1", "mpc", 2, 100.0, variation=3), _row("paper-1", "mpc", 3, 100.0, oracle=True),
@@ -54,6 +56,21 @@ def test_figures_of_the_paper_tasks():
          math.sqrt((0.09 + 0.16) / 2)), abs=FIG_TOL)
     assert f.not_reached == ()
     assert f.within_3_sigma == (0.99, 0.95)
+
+
+def test_pooled_coverage_weights_runs_by_length_and_leaves_out_runs_that_did_not_reach():
+    f = sensing_figures(ROWS, "paper-")
+    # the MPC: 0.99 over 204 s and 0.95 over 220 s
+    assert f.pooled_within_3_sigma("mpc") == pytest.approx(
+        (0.99 * 204.0 + 0.95 * 220.0) / 424.0, abs=FIG_TOL)
+    assert f.runs_below_mark("mpc") == 1 and 0.95 < RUN_COVERAGE_MARK <= 0.99
+    # greedy's run that did not reach (0.5, no length) is left out
+    assert f.pooled_within_3_sigma("greedy") == pytest.approx(1.0, abs=FIG_TOL)
+    assert f.runs_below_mark("greedy") == 0
+    assert f.pooled_within_3_sigma("greedy-weighted") is None
+    # the uniform MPC run did not reach: nothing is pooled, but its share is still listed
+    u = sensing_figures(ROWS, "uniform-")
+    assert u.pooled_within_3_sigma("mpc") is None and u.within_3_sigma == (0.1,)
 
 
 def test_a_run_that_did_not_reach_counts_as_infinitely_slow():
@@ -79,4 +96,7 @@ def test_the_table_gives_each_group_and_slip():
             "| 97.0 % / 95.0 % |") in text
     assert "| uniform | 0 | 0/1 (0.0 %) |" in text and "| paper | 0.1 | 1/1 (100.0 %) |" in text
     assert "slip 0: uniform-001 seed 0: max_time" in text
+    pooled = (0.99 * 204.0 + 0.95 * 220.0) / 424.0
+    assert (f"(runs below 99 %): slip 0: `mpc` {100 * pooled:.1f} % (1), `greedy` 100.0 % (0)"
+            in text)
     assert sensing_table([]).count("\n") == 1  # the header alone

@@ -13,7 +13,10 @@ reads off, for one kind of task and one slip:
   position, heading and curvature (the row's ``estimate_final_*``);
 * per MPC camera run, the share of its steps at which the truth lay within 3 standard
   deviations of the estimate, in the worst of the five coordinates
-  (``estimate_within_3_sigma_min``): a consistent filter keeps it near 99.7 %.
+  (``estimate_within_3_sigma_min``): a consistent filter keeps it near 99.7 %;
+* per planner, that share pooled over its camera runs that reached, each weighted by its
+  length (``task_time_s``; a run that did not reach has no recorded length and is left out),
+  and the number of its runs below :data:`RUN_COVERAGE_MARK`.
 
 ::
 
@@ -26,16 +29,21 @@ from __future__ import annotations
 import math
 import statistics
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["ESTIMATE_PARTS", "SensingFigures", "sensing_figures", "sensing_table"]
+__all__ = ["ESTIMATE_PARTS", "RUN_COVERAGE_MARK", "SensingFigures", "sensing_figures",
+           "sensing_table"]
 
 Row = Mapping[str, Any]
 
 #: The estimate's final errors a row carries, in the order the figures give them.
 ESTIMATE_PARTS = ("estimate_final_position_m", "estimate_final_orientation_rad",
                   "estimate_final_curvature_per_m")
+
+#: A run whose worst-coordinate 3-sigma share is below this is counted as low (the issue's
+#: "the truth within 3 sigma on at least 99 % of steps", applied run by run).
+RUN_COVERAGE_MARK = 0.99
 
 
 @dataclass(frozen=True)
@@ -56,6 +64,9 @@ class SensingFigures:
         Each MPC camera run that did not reach, described.
     within_3_sigma : tuple of float
         Per MPC camera run that recorded it, ``estimate_within_3_sigma_min``.
+    coverage : dict of str to tuple of (float, float)
+        Per planner, ``(estimate_within_3_sigma_min, task_time_s)`` of each camera run that
+        reached and recorded it.
     """
 
     success: dict[str, tuple[int, int]]
@@ -64,6 +75,19 @@ class SensingFigures:
     estimate_rms: tuple[float, float, float] | None
     not_reached: tuple[str, ...]
     within_3_sigma: tuple[float, ...] = ()
+    coverage: dict[str, tuple[tuple[float, float], ...]] = field(default_factory=dict)
+
+    def pooled_within_3_sigma(self, planner: str) -> float | None:
+        """The planner's worst-coordinate 3-sigma share over its camera runs that reached,
+        weighted by their length (None without such runs)."""
+        runs = self.coverage.get(planner, ())
+        total_s = sum(w for _, w in runs)
+        return sum(c * w for c, w in runs) / total_s if total_s > 0 else None
+
+    def runs_below_mark(self, planner: str) -> int:
+        """How many of the planner's camera runs that reached fall below
+        :data:`RUN_COVERAGE_MARK`."""
+        return sum(c < RUN_COVERAGE_MARK for c, _ in self.coverage.get(planner, ()))
 
     def rate(self, planner: str) -> float | None:
         """The planner's success rate under the camera (None without runs)."""
@@ -124,12 +148,18 @@ def sensing_figures(rows: Iterable[Row], prefix: str = "", slip: float = 0.0) ->
         rms = (p, h, k)
     missed = tuple(f"{r['task']} seed {r.get('seed')}: {r.get('status')}" for r in mpc
                    if not r.get("success"))
+    coverage: dict[str, list[tuple[float, float]]] = {}
+    for r in camera:
+        if r.get("success") and r.get("estimate_within_3_sigma_min") is not None:
+            coverage.setdefault(r["planner"], []).append(
+                (float(r["estimate_within_3_sigma_min"]), float(r["task_time_s"])))
     return SensingFigures(success=success,
                           mpc_camera_s=tuple(_time(c) for c, _ in paired),
                           mpc_ideal_s=tuple(_time(i) for _, i in paired),
                           estimate_rms=rms, not_reached=missed,
                           within_3_sigma=tuple(float(r["estimate_within_3_sigma_min"]) for r in mpc
-                                               if r.get("estimate_within_3_sigma_min") is not None))
+                                               if r.get("estimate_within_3_sigma_min") is not None),
+                          coverage={p: tuple(c) for p, c in coverage.items()})
 
 
 def _fmt(x: float | None, spec: str) -> str:
@@ -140,7 +170,9 @@ def sensing_table(rows: Iterable[Row], groups: Iterable[tuple[str, str]] = (
         ("paper", "paper-"), ("uniform", "uniform-"), ("all", "")),
         planners: Iterable[str] = ("mpc", "greedy", "greedy-weighted")) -> str:
     """A Markdown table of :func:`sensing_figures` per group of tasks and per slip found in the
-    rows: success rates, the MPC's time ratio, the estimate's final RMS errors."""
+    rows: success rates, the MPC's time ratio, the estimate's final RMS errors and its 3-sigma
+    shares; then, per slip over all the tasks, each planner's pooled 3-sigma share and its runs
+    below :data:`RUN_COVERAGE_MARK`, and the MPC's camera runs that did not reach."""
     rows = list(rows)
     names = list(planners)
     slips = sorted({float(r.get("slip") or 0.0) for r in rows
@@ -150,6 +182,7 @@ def sensing_table(rows: Iterable[Row], groups: Iterable[tuple[str, str]] = (
             + "| truth within 3 sigma, median / least run |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     missed: list[str] = []
+    pooled: list[str] = []
     for slip in slips:
         for label, prefix in groups:
             f = sensing_figures(rows, prefix, slip)
@@ -170,6 +203,14 @@ def sensing_table(rows: Iterable[Row], groups: Iterable[tuple[str, str]] = (
                          + f"| {inside} |")
             if label == "all":
                 missed += [f"slip {slip:g}: {m}" for m in f.not_reached]
+                shares = [f"`{p}` {100 * share:.1f} % ({f.runs_below_mark(p)})" for p in names
+                          if (share := f.pooled_within_3_sigma(p)) is not None]
+                if shares:
+                    pooled.append(f"slip {slip:g}: " + ", ".join(shares))
+    if pooled:
+        lines += ["", "Truth within 3 sigma in the worst coordinate, pooled over the runs that "
+                  f"reached by their length (runs below {100 * RUN_COVERAGE_MARK:g} %): "
+                  + "; ".join(pooled)]
     if missed:
         lines += ["", "MPC camera runs that did not reach: " + "; ".join(missed)]
     return "\n".join(lines)
